@@ -1,0 +1,17 @@
+# paperrepro: the paper's pipeline, from robot to report (docs: README.md, docs/).
+# `snakemake -c2 all` runs the default profile; `--config profile=paper` the paper's protocol;
+# `--config overrides="KEY=VALUE ..."` carries any Hydra override.
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/robot.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        config=rules.resolved_config.output.config,
+        urdf=rules.robot.output.urdf,

@@ -1,0 +1,5 @@
+# Seeded start/goal pairs walked by the conventional method (Algorithm 1).
+runs: 400                     # paper: 400
+seed: 0
+min_distance: 0.2             # m between start and goal
+max_distance: 1.0

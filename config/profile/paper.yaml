@@ -1,0 +1,8 @@
+# @package _global_
+# The paper's protocol (Sections 4-6): 400 runs, the full epoch sweep, batch size 1.
+exp: paper
+profile: paper
+train:
+  epochs: [100, 500, 1000, 2500, 5000, 7500, 10000]
+  batch_size: 1
+  n_repeats: 240

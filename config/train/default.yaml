@@ -1,0 +1,9 @@
+# Per-joint MLPs of Table 4, RepeatedKFold over an epoch sweep.
+backend: jax
+epochs: [10, 50]
+batch_size: 1                 # paper: 1
+learning_rate: 0.001          # Keras' Adam default
+n_splits: 4
+n_repeats: 1
+random_state: 1               # paper: 1
+seed: 0

@@ -1,0 +1,82 @@
+"""The Snakemake workflow through the real `snakemake` command line."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from paperrepro.config import compose, to_dict
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or "snakemake"
+
+
+def snakemake(workdir: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [SNAKEMAKE, "-s", str(REPO / "Snakefile"), "-d", str(workdir), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_dry_run_lists_the_robot_rule(tmp_path: Path) -> None:
+    run = snakemake(tmp_path, "-n", "all")
+    assert run.returncode == 0, run.stderr
+    out = run.stdout + run.stderr
+    assert "rule robot:" in out and "results/default/robot/robot.urdf" in out
+    assert not (tmp_path / "results").exists()
+
+
+def test_dry_run_of_the_paper_profile(tmp_path: Path) -> None:
+    run = snakemake(tmp_path, "-n", "all", "--config", "profile=paper")
+    assert run.returncode == 0, run.stderr
+    assert "results/paper/robot/robot.urdf" in run.stdout + run.stderr
+
+
+@pytest.mark.parametrize(
+    ("config", "expected"),
+    [
+        (
+            ["overrides=train.nosuch=3"],
+            "unknown key 'train.nosuch' in override 'train.nosuch=3'; 'train' accepts: ",
+        ),
+        (["overrides=datagen.runs=many"], "datagen.runs='many': expected an integer in [1, "),
+        (
+            ["overrides=planner.qp.zmp_margin=0.5"],
+            "planner.qp.zmp_margin=0.5: expected a number in [0, 0.2]",
+        ),
+        (
+            ["profile=nope"],
+            "unknown profile 'nope' in override 'profile=nope'; available: default, paper",
+        ),
+    ],
+)
+def test_bad_config_stops_before_any_job_with_one_line(tmp_path, config, expected) -> None:
+    run = snakemake(tmp_path, "-c1", "all", "--config", *config)
+    assert run.returncode != 0
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert lines == [f"paperrepro: config error: {lines[0].split('config error: ', 1)[1]}"]
+    assert expected in lines[0]
+    assert not (tmp_path / "results").exists()
+
+
+def test_run_writes_resolved_config_and_urdf(tmp_path: Path, bullet) -> None:
+    overrides = "overrides=robot.mounting=printed datagen.runs=7 train.epochs=[3,9]"
+    run = snakemake(tmp_path, "-c1", "all", "--config", overrides)
+    assert run.returncode == 0, run.stderr
+    out = tmp_path / "results" / "default"
+    resolved = yaml.safe_load((out / "config.yaml").read_text())
+    expected = compose(["robot.mounting=printed", "datagen.runs=7", "train.epochs=[3,9]"])
+    assert resolved == to_dict(expected)
+    pb, client = bullet
+    body = pb.loadURDF(str(out / "robot" / "robot.urdf"), physicsClientId=client)
+    assert pb.getNumJoints(body, physicsClientId=client) == 16
+    # Nothing is left to do: the outputs are complete and up to date.
+    again = snakemake(tmp_path, "-n", "all", "--config", overrides)
+    assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
