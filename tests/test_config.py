@@ -58,7 +58,7 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["train.backend=torch"], None, ["train.backend", "'torch'", "'jax', 'tensorflow'"]),
         (["eval.goal=[1,2,3]"], None, ["eval.goal", "2 items"]),
         (["train.epochs=[500,100]"], None, ["train.epochs", "increasing"]),
-        (["planner.gait.shift_samples=60"], None, ["shift_samples", "fewer than"]),
+        (["planner.miqp.shift_samples=[20,60]"], None, ["shift_samples", "below"]),
         (["robot.joints.0=1"], None, ["robot.joints"]),
         ([], "nope", ["unknown profile 'nope'", "default, paper"]),
         (["robot=nope"], None, ["unknown robot 'nope'", "sprawler"]),

@@ -103,7 +103,6 @@ class GaitConfig:
 
     samples_per_iteration: int = span(4, 1000, doc="control samples per leg step (paper: 60)")
     control_rate_hz: float = span(1.0, 1000.0, doc="control samples per second")
-    shift_samples: int = span(1, 999, doc="four-leg COM shift samples at the start of a step")
     hip_height: float = span(0.02, 0.5, doc="nominal hip height above the ground (m)")
     foot_reach: float = span(0.0, 0.5, doc="nominal foot distance beyond L1 from the hip (m)")
     swing_height: float = span(0.0, 0.2, doc="apex of the swing foot above the ground (m)")
@@ -115,15 +114,23 @@ class QpConfig:
     """The COM quadratic programs."""
 
     zmp_margin: float = span(0.0, 0.2, doc="ZMP distance kept from the support edges (m)")
-    zmp_samples_per_segment: int = span(1, 1000, doc="ZMP check samples per spline segment")
-    solver: str = choice("piqp", doc="qpsolvers backend")
-    tolerance: float = span(1e-14, 1e-2, doc="absolute and relative solver tolerance")
+    zmp_samples_per_segment: int = span(2, 1000, doc="ZMP check samples per spline segment")
+
+
+@dataclass(frozen=True)
+class MiqpConfig:
+    """The discrete choices of each cycle, enumerated exactly (one QP per assignment)."""
+
+    stride_fractions: tuple[float, ...] = span(0.01, 1.0, doc="strides, of the largest one")
+    shift_samples: tuple[int, ...] = span(1, 999, doc="four-leg shift samples per leg step")
+    progress_weight: float = span(0.0, 1e6, doc="weight of the distance left (m/s^3)")
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
     gait: GaitConfig
     qp: QpConfig
+    miqp: MiqpConfig
 
 
 @dataclass(frozen=True)
@@ -211,12 +218,15 @@ def _check_relations(cfg: Config) -> None:
                 f"robot.joints[{k - 1}] (j{k}): lower={joint.lower} is not below "
                 f"upper={joint.upper}; expected lower < upper"
             )
-    gait = cfg.planner.gait
-    if gait.shift_samples >= gait.samples_per_iteration:
+    per_step = cfg.planner.gait.samples_per_iteration
+    shifts = cfg.planner.miqp.shift_samples
+    if not shifts or max(shifts) >= per_step:
         raise ConfigError(
-            f"planner.gait.shift_samples={gait.shift_samples}: expected fewer than "
-            f"planner.gait.samples_per_iteration={gait.samples_per_iteration} (the rest swing)"
+            f"planner.miqp.shift_samples={list(shifts)}: expected a non-empty list of values "
+            f"below planner.gait.samples_per_iteration={per_step} (the rest of a step swings)"
         )
+    if not cfg.planner.miqp.stride_fractions:
+        raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")
     if cfg.datagen.min_distance > cfg.datagen.max_distance:
         raise ConfigError(
             f"datagen.min_distance={cfg.datagen.min_distance}: expected at most "
@@ -507,6 +517,7 @@ __all__ = [
     "GaitConfig",
     "HipMount",
     "JointLimits",
+    "MiqpConfig",
     "PlannerConfig",
     "QpConfig",
     "ReportConfig",

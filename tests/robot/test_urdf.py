@@ -74,3 +74,26 @@ def test_urdf_is_deterministic_and_well_formed(cfg: Config, tmp_path) -> None:
     assert a.read_bytes() == b.read_bytes()
     root = ET.parse(a).getroot()
     assert root.tag == "robot" and len(root.findall("link")) == 1 + 4 * 4
+
+
+def test_centre_of_mass_matches_pybullet_link_masses(bullet, cfg: Config, tmp_path) -> None:
+    model = RobotModel.from_config(cfg.robot)
+    pb, client, body, joints = load(bullet, cfg, tmp_path)
+    revolute = [j[0] for j in joints if j[2] == pb.JOINT_REVOLUTE]
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q = rng.uniform(model.lower, model.upper)
+        pose = np.r_[rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)]
+        pb.resetBasePositionAndOrientation(
+            body, pose[:3], pb.getQuaternionFromEuler(pose[3:]), physicsClientId=client
+        )
+        for index, angle in zip(revolute, q, strict=True):
+            pb.resetJointState(body, index, angle, physicsClientId=client)
+        total = model.body_mass * pose[:3]
+        for link in range(len(joints)):
+            mass = pb.getDynamicsInfo(body, link, physicsClientId=client)[0]
+            com = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+            total = total + mass * np.array(com[0])
+        np.testing.assert_allclose(
+            K.centre_of_mass(model, q, pose), total / model.total_mass, atol=1e-6
+        )

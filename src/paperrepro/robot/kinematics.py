@@ -148,6 +148,20 @@ def forward(
     return _leg_to_world(model, local, pose, idx)
 
 
+def centre_of_mass(model: RobotModel, angles: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """The whole robot's centre of mass ``(..., 3)`` (m) for joint angles ``(..., 12)``.
+
+    The body's mass sits at the body-frame origin, each link's at its middle (as in the
+    URDF), each foot's at the foot point.
+    """
+    points = leg_points(model, angles, pose)  # (..., 4, 4, 3)
+    links = 0.5 * (points[..., :-1, :] + points[..., 1:, :])  # (..., 4, 3, 3) link middles
+    legs = np.einsum("k,...lkj->...j", model.link_masses, links)
+    legs = legs + model.foot_mass * points[..., 3, :].sum(axis=-2)
+    body = model.body_mass * np.asarray(pose, dtype=float)[..., :3]
+    return (body + legs) / model.total_mass
+
+
 def hip_positions(model: RobotModel, pose: np.ndarray, legs: Sequence[int] | None = None):
     """World positions of the hips O_i (Eq. 4): ``(..., n, 3)``."""
     idx = _legs(legs)

@@ -39,6 +39,13 @@ class RobotModel:
     link_lengths: np.ndarray  # (3,) L1, L2, L3
     lower: np.ndarray  # (12,) joint lower limits
     upper: np.ndarray  # (12,) joint upper limits
+    body_mass: float  # kg, centred on the body-frame origin
+    link_masses: np.ndarray  # (3,) coxa, femur, tibia (kg), each centred on its link
+    foot_mass: float  # kg, at the foot point
+
+    @property
+    def total_mass(self) -> float:
+        return self.body_mass + N_LEGS * (float(self.link_masses.sum()) + self.foot_mass)
 
     @property
     def reach(self) -> tuple[float, float]:
@@ -55,10 +62,11 @@ class RobotModel:
             angles = np.radians([h.theta_z_deg for h in cfg.hips])
         lower = np.tile([j.lower for j in cfg.joints], N_LEGS)
         upper = np.tile([j.upper for j in cfg.joints], N_LEGS)
-        arrays = (hips, angles, np.array(cfg.link_lengths, dtype=float), lower, upper)
+        masses = np.array(cfg.link_masses, dtype=float)
+        arrays = (hips, angles, np.array(cfg.link_lengths, dtype=float), lower, upper, masses)
         for a in arrays:
             a.setflags(write=False)
-        return cls(*arrays)
+        return cls(*arrays[:5], cfg.body_mass, masses, cfg.foot_mass)
 
 
 def mounting_degrees(cfg: RobotConfig) -> list[float]:

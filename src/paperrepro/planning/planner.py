@@ -1,0 +1,245 @@
+"""The conventional method (CM): plan one crawl cycle from the measured state to the goal.
+
+Algorithm 1 of the paper, per cycle: footsteps are predefined from the pose S and the goal G
+(:mod:`paperrepro.planning.gait`), the COM trajectory is optimised (the footstep MIQP of
+:mod:`paperrepro.planning.miqp` over quintic-spline QPs with ZMP constraints,
+:mod:`paperrepro.planning.com_qp`), and IK turns it into joint targets, 60 samples per
+iteration and four iterations per cycle.
+
+The cycle's COM spline has two segments per iteration: the four-leg shift (support
+quadrilateral) and the swing (support triangle of the three other feet). It starts from the
+measured state and ends at rest anywhere the last triangle allows. The spline is the whole
+robot's centre of mass (body and legs, at its nominal height): the body trajectory is then
+solved for, sample by sample, so that body and legs together put the COM on the spline. The
+legs are a fifth of the mass, and ignoring them (treating the body origin as the COM) moves
+the real ZMP by about as much as the margin.
+The footholds are aimed from the measured stance centre (mean of the feet less the nominal
+offsets), not from the base, which rests off centre in the last support triangle.
+
+Discrete choices per cycle (one-hot binaries of the MIQP): the stride, a fraction of
+``min(stride_max, distance left)``, and the shift-phase length. Objective: the COM's
+acceleration cost (Eq. 11) plus ``progress_weight * |G - centre_after|``, the distance the
+stance centre will still have to go after the cycle. That progress term is known before the QP
+is solved and the acceleration cost is non-negative, so it is the lower bound that prunes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from paperrepro.config import Config
+from paperrepro.planning import com_qp, gait, miqp
+from paperrepro.planning.quintic import evaluate
+from paperrepro.planning.zmp import support_polygon
+from paperrepro.robot import kinematics
+from paperrepro.robot.model import N_LEGS, RobotModel
+
+ITERATIONS_PER_CYCLE = N_LEGS
+
+
+class PlanningError(RuntimeError):
+    """No feasible cycle: the message names the cycle's choices and the failing constraint."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One discrete assignment: stride (m of stance-centre travel) and shift samples."""
+
+    stride: float
+    shift: int
+
+
+@dataclass(frozen=True, eq=False)
+class CyclePlan:
+    """One planned cycle; arrays hold one row per control sample (end of the sample)."""
+
+    joint_targets: np.ndarray  # (240, 12) rad
+    com: np.ndarray  # (240, 3) planned centre of mass of the whole robot (m)
+    base: np.ndarray  # (240, 3) planned body origin (m)
+    zmp: np.ndarray  # (240, 2) planned ZMP (m)
+    feet: np.ndarray  # (240, 4, 3) planned foot centres (m)
+    stance: np.ndarray  # (240, 4) bool: the foot bears weight during the sample
+    order: tuple[int, ...]  # legs (0-based) in swing order
+    candidate: Candidate
+    certificate: miqp.Certificate
+    com_solution: com_qp.ComSolution
+    centre: np.ndarray  # (2,) measured stance centre at the cycle's start
+    direction: np.ndarray  # (2,) unit walking direction
+    plan_s: float  # wall time of the whole plan (MIQP and IK)
+    qp_s: float  # wall time inside the QP solves
+    ik_s: float  # wall time of the IK
+
+    @property
+    def iterations(self) -> int:
+        return ITERATIONS_PER_CYCLE
+
+
+class CrawlPlanner:
+    """Plans cycles for one configuration; what does not change between cycles is built once."""
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.model = RobotModel.from_config(cfg.robot)
+        self.stance = gait.nominal_stance(cfg, self.model)
+        g = cfg.planner.gait
+        self.dt = 1.0 / g.control_rate_hz
+        self.per_step = g.samples_per_iteration
+        self.samples = ITERATIONS_PER_CYCLE * self.per_step
+        nominal = np.array([0.0, 0.0, g.hip_height, 0.0, 0.0, 0.0])
+        com = kinematics.centre_of_mass(self.model, self.stance.angles, nominal)
+        self.com_height = float(com[2])  # the legs hang below the hips
+        self.structures = {
+            shift: com_qp.com_qp_structure(
+                self._durations(shift),
+                cfg.planner.qp.zmp_samples_per_segment,
+                com_height_m=self.com_height,
+                gravity=cfg.sim.gravity,
+            )
+            for shift in cfg.planner.miqp.shift_samples
+        }
+
+    def _durations(self, shift: int) -> tuple[float, ...]:
+        return (shift * self.dt, (self.per_step - shift) * self.dt) * ITERATIONS_PER_CYCLE
+
+    def stance_centre(self, feet: np.ndarray) -> np.ndarray:
+        """Where the body origin would be were the measured feet ``(4, 3)`` nominal (m)."""
+        return np.asarray(feet)[:, :2].mean(axis=0) - self.stance.centre_offset
+
+    def candidates(self, distance: float) -> list[Candidate]:
+        m = self.cfg.planner.miqp
+        longest = min(self.cfg.planner.gait.stride_max, distance)
+        return [Candidate(f * longest, n) for f in m.stride_fractions for n in m.shift_samples]
+
+    def plan_cycle(
+        self,
+        base_pose: np.ndarray,
+        joints: np.ndarray,
+        base_vel: np.ndarray,
+        feet: np.ndarray,
+        goal: np.ndarray,
+        prune: bool = True,
+    ) -> CyclePlan:
+        """Plan one cycle from the measured state: base pose ``(6,)`` (m, rad), joint angles
+        ``(12,)``, base velocity ``(3,)`` (m/s) and foot centres ``(4, 3)`` (m).
+
+        ``prune=False`` solves every discrete assignment (brute force, for checking).
+        """
+        t0 = time.perf_counter()
+        com_now = kinematics.centre_of_mass(self.model, joints, base_pose)
+        feet = np.array(feet, dtype=float)
+        feet[:, 2] = self.stance.foot_height  # stance feet stand on the ground
+        centre = self.stance_centre(feet)
+        to_goal = np.asarray(goal, dtype=float) - centre
+        distance = float(np.hypot(*to_goal))
+        if distance < 1e-6:
+            raise PlanningError(f"goal {list(goal)} is at the stance centre: nothing to plan")
+        direction = to_goal / distance
+        order = gait.crawl_order(direction, self.model.hips[:, :2])
+        start = np.column_stack([com_now[:2], np.asarray(base_vel)[:2], np.zeros(2)])
+        end = np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)])  # at rest
+        weight = self.cfg.planner.miqp.progress_weight
+        margin = self.cfg.planner.qp.zmp_margin
+        labels = [
+            f"iteration {k + 1} {phase} (leg {order[k] + 1} swings)"
+            for k in range(ITERATIONS_PER_CYCLE)
+            for phase in ("shift", "swing")
+        ]
+        qp_time = [0.0]
+
+        def footholds(c: Candidate) -> np.ndarray:
+            target = centre + c.stride * direction + self.stance.offsets[:, :2]
+            return np.column_stack([target, np.full(N_LEGS, self.stance.foot_height)])
+
+        def progress(c: Candidate) -> float:
+            return weight * float(np.hypot(*(to_goal - c.stride * direction)))
+
+        def solve(c: Candidate):
+            targets = footholds(c)
+            now = feet.copy()
+            halfplanes = []
+            for leg in order:
+                halfplanes.append(support_polygon(now[:, :2]).halfplanes)
+                others = [i for i in range(N_LEGS) if i != leg]
+                halfplanes.append(support_polygon(now[others, :2]).halfplanes)
+                now[leg] = targets[leg]
+            t = time.perf_counter()
+            try:
+                solution = com_qp.solve_com(
+                    self.structures[c.shift], halfplanes, start, end, margin, labels
+                )
+            except com_qp.ComQpInfeasible as exc:
+                raise miqp.Infeasible(f"stride {c.stride:.3f} m, shift {c.shift}: {exc}") from None
+            finally:
+                qp_time[0] += time.perf_counter() - t
+            return solution, solution.cost + progress(c)
+
+        try:
+            best = miqp.enumerate_miqp(self.candidates(distance), progress, solve, prune)
+        except miqp.Infeasible as exc:
+            where = centre.round(4).tolist()
+            raise PlanningError(f"no feasible cycle from {where}: {exc}") from None
+
+        t_ik = time.perf_counter()
+        c = best.candidate
+        com, zmp, feet_traj, stance = self._trajectories(
+            best.solution, c, feet, footholds(c), order
+        )
+        pose, q = self._body_for_com(com, feet_traj)
+        done = time.perf_counter()
+        return CyclePlan(
+            joint_targets=q,
+            com=com,
+            base=pose[:, :3],
+            zmp=zmp,
+            feet=feet_traj,
+            stance=stance,
+            order=order,
+            candidate=c,
+            certificate=best.certificate,
+            com_solution=best.solution,
+            centre=centre,
+            direction=direction,
+            plan_s=done - t0,
+            qp_s=qp_time[0],
+            ik_s=done - t_ik,
+        )
+
+    def _body_for_com(self, com: np.ndarray, feet: np.ndarray, rounds: int = 3):
+        """Level body poses ``(n, 6)`` and joint angles ``(n, 12)`` whose COM is ``com[:, :2]``.
+
+        Fixed-point iteration: move the body by the COM's remaining error. The legs' share of
+        the COM changes little with the body's position, so each round shrinks the error about
+        five times over: three rounds leave under 1e-5 m (tested).
+        """
+        pose = np.zeros((len(com), 6))
+        pose[:, :2] = com[:, :2]
+        pose[:, 2] = self.cfg.planner.gait.hip_height
+        for _ in range(rounds):
+            q = kinematics.inverse(self.model, feet, pose)
+            pose[:, :2] += com[:, :2] - kinematics.centre_of_mass(self.model, q, pose)[:, :2]
+        return pose, kinematics.inverse(self.model, feet, pose, check_limits=True)
+
+    def _trajectories(self, solution, c: Candidate, feet, targets, order):
+        """Sample the COM, ZMP and feet at the end of each control sample of the cycle."""
+        t = np.arange(1, self.samples + 1) * self.dt
+        t[-1] = min(t[-1], float(np.sum(solution.durations)))  # rounding at the last knot
+        xy = evaluate(solution.coeffs, solution.durations, t, 0)
+        acc = evaluate(solution.coeffs, solution.durations, t, 2)
+        h = self.com_height
+        com = np.column_stack([xy, np.full(self.samples, h)])
+        zmp = xy - (h / self.cfg.sim.gravity) * acc
+        feet_traj = np.broadcast_to(feet, (self.samples, N_LEGS, 3)).copy()
+        stance = np.ones((self.samples, N_LEGS), dtype=bool)
+        swing = self.per_step - c.shift
+        for k, leg in enumerate(order):
+            first = k * self.per_step + c.shift
+            path = gait.swing_trajectory(
+                feet[leg], targets[leg], swing, self.cfg.planner.gait.swing_height
+            )
+            feet_traj[first : first + swing, leg] = path
+            feet_traj[first + swing :, leg] = targets[leg]
+            stance[first : first + swing, leg] = False
+        return com, zmp, feet_traj, stance

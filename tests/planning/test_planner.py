@@ -1,0 +1,92 @@
+"""The conventional method's cycle plan: MIQP, COM spline, swing and IK together."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from paperrepro.config import Config, compose
+from paperrepro.planning import com_qp
+from paperrepro.planning.planner import CrawlPlanner, PlanningError
+from paperrepro.planning.zmp import support_polygon
+from paperrepro.robot import kinematics as K
+from paperrepro.robot.kinematics import UnreachableError
+
+
+@pytest.fixture(scope="module")
+def planner(cfg: Config) -> CrawlPlanner:
+    return CrawlPlanner(cfg)
+
+
+def at_rest(planner: CrawlPlanner, xy=(0.0, 0.0)):
+    pose = np.array([*xy, planner.cfg.planner.gait.hip_height, 0.0, 0.0, 0.0])
+    return pose, planner.stance.angles, np.zeros(3), planner.stance.offsets + pose[:3]
+
+
+def test_cycle_plan_reproduces_feet_com_and_footholds(planner: CrawlPlanner) -> None:
+    goal = np.array([0.0, -0.25])
+    plan = planner.plan_cycle(*at_rest(planner), goal)
+    assert plan.joint_targets.shape == (240, 12) and plan.feet.shape == (240, 4, 3)
+    pose = np.column_stack([plan.base, np.zeros((240, 3))])
+    # IK of the planned feet, back through FK, and the whole robot's COM on the spline.
+    np.testing.assert_allclose(K.forward(planner.model, plan.joint_targets, pose), plan.feet,
+                               atol=1e-9)  # fmt: skip
+    com = K.centre_of_mass(planner.model, plan.joint_targets, pose)
+    np.testing.assert_allclose(com[:, :2], plan.com[:, :2], atol=1e-5)
+    # One swing per leg, lasting what the chosen shift phase leaves of the 60-sample step.
+    swing = 60 - plan.candidate.shift
+    assert (~plan.stance).sum(axis=0).tolist() == [swing] * 4
+    assert (plan.stance.sum(axis=1) >= 3).all()
+    # Every foot ends on its foothold: nominal around the new stance centre.
+    centre = plan.centre + plan.candidate.stride * plan.direction
+    np.testing.assert_allclose(plan.feet[-1, :, :2], centre + planner.stance.offsets[:, :2])
+    assert plan.candidate.stride == pytest.approx(0.10)
+    np.testing.assert_allclose(plan.direction, [0.0, -1.0])
+
+
+def test_planned_zmp_holds_between_samples(planner: CrawlPlanner) -> None:
+    plan = planner.plan_cycle(*at_rest(planner), np.array([0.7, 0.4]))
+    sol = plan.com_solution
+    assert sol.continuity_residual <= 1e-8
+    feet = plan.feet[0].copy()
+    halfplanes = []
+    for leg in plan.order:  # rebuild each segment's polygon from the plan itself
+        halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
+        halfplanes.append(support_polygon(np.delete(feet, leg, axis=0)[:, :2]).halfplanes)
+        feet[leg] = plan.feet[-1, leg]
+    dense = 10 * planner.cfg.planner.qp.zmp_samples_per_segment
+    margin = planner.cfg.planner.qp.zmp_margin
+    assert com_qp.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-6
+
+
+@pytest.mark.parametrize("goal", [(0.0, -0.25), (0.8, 0.3), (-0.4, 0.9), (0.05, 0.13)])
+def test_pruned_miqp_equals_brute_force(planner: CrawlPlanner, goal) -> None:
+    state = at_rest(planner, (0.02, -0.01))
+    fast = planner.plan_cycle(*state, np.array(goal))
+    slow = planner.plan_cycle(*state, np.array(goal), prune=False)
+    assert fast.candidate == slow.candidate
+    assert fast.certificate.best_objective == pytest.approx(slow.certificate.best_objective)
+    assert slow.certificate.solved + slow.certificate.infeasible == 9
+    assert fast.certificate.solved <= slow.certificate.solved
+    np.testing.assert_array_equal(fast.joint_targets, slow.joint_targets)
+
+
+def test_plans_are_deterministic(planner: CrawlPlanner) -> None:
+    a = planner.plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
+    b = CrawlPlanner(planner.cfg).plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
+    np.testing.assert_array_equal(a.joint_targets, b.joint_targets)
+
+
+def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
+    tight = CrawlPlanner(compose(["planner.qp.zmp_margin=0.2"]))
+    with pytest.raises(PlanningError) as info:
+        tight.plan_cycle(*at_rest(tight), np.array([0.0, -0.5]))
+    message = str(info.value)
+    assert "\n" not in message
+    assert "all 9 discrete assignments are infeasible" in message
+    assert "iteration 1" in message and "ZMP support polygon" in message
+
+
+def test_unreachable_stance_is_one_line_naming_the_leg() -> None:
+    with pytest.raises(UnreachableError, match=r"^leg 1: foot 0\.\d+ m out of reach"):
+        CrawlPlanner(compose(["planner.gait.foot_reach=0.45"]))
