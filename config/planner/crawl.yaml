@@ -13,4 +13,4 @@ qp:
 miqp:
   stride_fractions: [1.0, 0.75, 0.5]   # candidate strides, of min(stride_max, distance left)
   shift_samples: [15, 20, 25]          # four-leg shift per leg step; the rest swings
-  progress_weight: 5.0                 # m/s^3, on the distance left after the cycle (m)
+  progress_weight: 20.0                # m/s^3, on the distance left after the cycle (m)

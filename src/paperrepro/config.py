@@ -139,6 +139,7 @@ class SimConfig:
 
     physics_hz: float = span(60.0, 10000.0, doc="physics steps per second")
     gravity: float = span(0.0, 20.0, doc="m/s^2")
+    solver_iterations: int = span(1, 1000, doc="PyBullet constraint-solver iterations per step")
     actuator: str = choice("position", "pd_torque", doc="joint actuator model")
     position_gain: float = span(0.0, 10.0, doc="PyBullet position-control gain")
     velocity_gain: float = span(0.0, 10.0, doc="PyBullet velocity-control gain")

@@ -27,6 +27,7 @@ from paperrepro.planning.com_qp import (
     zmp_positions,
 )
 from paperrepro.planning.quintic import basis, cost_matrix, evaluate
+from paperrepro.planning.zmp import support_polygon
 
 H_COM = 0.15  # m
 G = 9.81  # m/s^2
@@ -40,13 +41,8 @@ SWING_ORDER = ("HR", "FR", "HL", "FL")
 
 
 def halfplanes(vertices) -> np.ndarray:
-    """Rows (p, q, r), sqrt(p^2+q^2) = 1, of a convex polygon given by its vertices (m)."""
-    v = np.asarray(vertices, dtype=float)
-    centre = v.mean(axis=0)
-    v = v[np.argsort(np.arctan2(v[:, 1] - centre[1], v[:, 0] - centre[0]))]  # CCW
-    edge = np.roll(v, -1, axis=0) - v
-    normal = np.column_stack((edge[:, 1], -edge[:, 0])) / np.linalg.norm(edge, axis=1)[:, None]
-    return np.column_stack((normal, -np.sum(normal * v, axis=1)))
+    """Rows (p, q, r), sqrt(p^2+q^2) = 1, of the convex polygon with these vertices (m)."""
+    return support_polygon(np.asarray(vertices, dtype=float)).halfplanes
 
 
 def crawl(n_iterations: int):

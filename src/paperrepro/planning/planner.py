@@ -167,9 +167,7 @@ class CrawlPlanner:
                 now[leg] = targets[leg]
             t = time.perf_counter()
             try:
-                solution = com_qp.solve_com(
-                    self.structures[c.shift], halfplanes, start, end, margin, labels
-                )
+                solution = self.solve_qp(c.shift, halfplanes, start, end, margin, labels)
             except com_qp.ComQpInfeasible as exc:
                 raise miqp.Infeasible(f"stride {c.stride:.3f} m, shift {c.shift}: {exc}") from None
             finally:
@@ -206,6 +204,10 @@ class CrawlPlanner:
             qp_s=qp_time[0],
             ik_s=done - t_ik,
         )
+
+    def solve_qp(self, shift, halfplanes, start, end, margin, labels) -> com_qp.ComSolution:
+        """One candidate's COM QP on the prebuilt structure of its timing."""
+        return com_qp.solve_com(self.structures[shift], halfplanes, start, end, margin, labels)
 
     def _body_for_com(self, com: np.ndarray, feet: np.ndarray, rounds: int = 3):
         """Level body poses ``(n, 6)`` and joint angles ``(n, 12)`` whose COM is ``com[:, :2]``.

@@ -8,6 +8,7 @@ positive inside. This is the inequality form of the paper's Table 3.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,32 +59,27 @@ class Polygon:
         return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull of a few distinct points.
 
-
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of a few points (Andrew's monotone chain)."""
-    pts = points[np.lexsort((points[:, 1], points[:, 0]))]
-    lower: list[np.ndarray] = []
-    upper: list[np.ndarray] = []
-    for chain, seq in ((lower, pts), (upper, pts[::-1])):
-        for pt in seq:
-            while len(chain) >= 2 and _cross(chain[-2], chain[-1], pt) <= 0:
-                chain.pop()
-            chain.append(pt)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def halfplanes_of(vertices: np.ndarray) -> np.ndarray:
-    """Normalised half-planes ``(m, 3)`` of a counter-clockwise convex polygon ``(m, 2)``."""
-    a = vertices
-    b = np.roll(vertices, -1, axis=0)
-    edge = b - a
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1)  # outward for counter-clockwise
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    r = -np.einsum("ij,ij->i", normal, a)
-    return np.column_stack([normal, r])
+    Sorted by angle about their mean, then vertices that do not turn left (inside the
+    others' hull, or on a line between neighbours) are dropped until all do. Plain floats:
+    for three or four feet this is several times faster than NumPy on tiny arrays.
+    """
+    cx = sum(p[0] for p in points) / len(points)
+    cy = sum(p[1] for p in points) / len(points)
+    hull = sorted(points, key=lambda p: math.atan2(p[1] - cy, p[0] - cx))
+    while len(hull) >= 3:
+        m = len(hull)
+        turns = []
+        for i in range(m):
+            (ax, ay), (bx, by), (qx, qy) = hull[i - 1], hull[i], hull[(i + 1) % m]
+            turns.append((bx - ax) * (qy - by) - (by - ay) * (qx - bx))
+        worst = min(range(m), key=turns.__getitem__)
+        if turns[worst] > 0:
+            break
+        del hull[worst]
+    return hull
 
 
 def support_polygon(feet_xy: np.ndarray) -> Polygon:
@@ -96,22 +92,27 @@ def support_polygon(feet_xy: np.ndarray) -> Polygon:
     if feet_xy.ndim != 2 or feet_xy.shape[1] != 2 or feet_xy.shape[0] not in (3, 4):
         raise ValueError(f"feet_xy has shape {feet_xy.shape}: expected (3, 2) or (4, 2)")
     # Feet closer than the degeneracy threshold are one support point.
-    distinct = [feet_xy[0]]
-    for foot in feet_xy[1:]:
-        if min(np.linalg.norm(foot - d) for d in distinct) > _DEGENERATE:
-            distinct.append(foot)
-    hull = _hull(np.array(distinct)) if len(distinct) >= 3 else np.zeros((0, 2))
+    distinct: list[tuple[float, float]] = []
+    for x, y in feet_xy.tolist():
+        if all(math.hypot(x - u, y - v) > _DEGENERATE for u, v in distinct):
+            distinct.append((x, y))
+    hull = _hull(distinct) if len(distinct) >= 3 else []
     if len(hull) < 3:
         raise DegeneratePolygonError(f"stance feet {feet_xy.round(4).tolist()} are collinear")
-    halfplanes = halfplanes_of(hull)
-    # Smallest distance of a vertex to the line of an edge it is not on: the polygon's thickness.
-    dist = -(hull @ halfplanes[:, :2].T + halfplanes[:, 2])
-    thickness = float(dist.max(axis=0).min())
+    rows = []
+    for i, (ax, ay) in enumerate(hull):
+        bx, by = hull[(i + 1) % len(hull)]
+        length = math.hypot(bx - ax, by - ay)
+        p, q = (by - ay) / length, (ax - bx) / length  # outward for counter-clockwise
+        rows.append((p, q, -(p * ax + q * ay)))
+    # Largest distance of a vertex inside each edge's line; the smallest is the thickness.
+    thickness = min(max(-(p * x + q * y + r) for x, y in hull) for p, q, r in rows)
     if thickness < _DEGENERATE:
         raise DegeneratePolygonError(
             f"stance feet {feet_xy.round(4).tolist()} span a polygon only {thickness:.2e} m "
             f"thick: expected at least {_DEGENERATE:g} m"
         )
+    hull, halfplanes = np.array(hull), np.array(rows)
     return Polygon(hull, halfplanes)
 
 

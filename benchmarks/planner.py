@@ -1,0 +1,152 @@
+"""Planning time of the conventional method, against a dense rebuilt-every-time QP baseline.
+
+States come from real closed-loop walks in PyBullet (which also give the physics real-time
+factor). Each recorded state is re-planned by the planner (sparse QP rows prebuilt per
+timing, MIQP enumeration with pruning, IK) and by a baseline that is the same planner with
+every candidate's QP assembled densely from scratch, row by row, as a direct transcription
+of Table 3 and Eq. 10-11 would do, and solved by the same piqp. Both must choose the same
+candidate. Times are per iteration (a cycle's plan / 4). Last stdout line: JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from qpsolvers import Problem, solve_problem
+
+from paperrepro.config import compose
+from paperrepro.planning import com_qp
+from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
+from paperrepro.planning.quintic import basis, cost_matrix
+from paperrepro.walk import WalkOptions, walk_once
+
+PAIRS = [((0.0, 0.0), (0.0, -0.25)), ((0.0, 0.0), (0.8, 0.3)), ((0.5, -0.5), (-0.3, 0.2))]
+REPEATS = 5
+
+
+class DenseBaselinePlanner(CrawlPlanner):
+    """The same planner, but each QP is built densely from nothing, every time."""
+
+    def solve_qp(self, shift, halfplanes, start, end, margin, labels) -> com_qp.ComSolution:
+        t0 = time.perf_counter()
+        durations = self._durations(shift)
+        n = len(durations)
+        nv = 12 * n
+        h_com, g = self.com_height, self.cfg.sim.gravity
+        samples = self.cfg.planner.qp.zmp_samples_per_segment
+        P = np.zeros((nv, nv))
+        rows, rhs = [], []
+
+        def state_row(k: int, axis: int, t: float, d: int) -> np.ndarray:
+            row = np.zeros(nv)
+            row[axis * 6 * n + 6 * k : axis * 6 * n + 6 * k + 6] = basis(t, d)[0]
+            return row
+
+        for k, T in enumerate(durations):
+            for axis in range(2):
+                i = axis * 6 * n + 6 * k
+                P[i : i + 6, i : i + 6] = 2 * cost_matrix(T)
+        for axis in range(2):
+            for d in range(3):
+                rows.append(state_row(0, axis, 0.0, d))
+                rhs.append(start[axis, d])
+                if not np.isnan(end[axis, d]):
+                    rows.append(state_row(n - 1, axis, durations[-1], d))
+                    rhs.append(end[axis, d])
+                for k in range(n - 1):
+                    rows.append(state_row(k, axis, durations[k], d) - state_row(k + 1, axis, 0, d))
+                    rhs.append(0.0)
+        G, h = [], []
+        for k, T in enumerate(durations):
+            for t in np.linspace(0.0, T, samples):
+                zmp = basis(t, 0)[0] - (h_com / g) * basis(t, 2)[0]
+                for p, q, r in halfplanes[k]:
+                    row = np.zeros(nv)
+                    row[6 * k : 6 * k + 6] = p * zmp
+                    row[6 * n + 6 * k : 6 * n + 6 * k + 6] = q * zmp
+                    G.append(row)
+                    h.append(-margin - r)
+        problem = Problem(P, np.zeros(nv), np.array(G), np.array(h), np.array(rows), np.array(rhs))
+        solution = solve_problem(problem, solver="piqp", **com_qp.PIQP_SETTINGS)
+        if not solution.found:
+            raise com_qp.ComQpInfeasible(
+                "dense baseline: infeasible", segment=0, label="", family="", status=""
+            )
+        z = solution.x
+        coeffs = z.reshape(2, n, 6).transpose(1, 0, 2)
+        return com_qp.ComSolution(
+            coeffs=coeffs,
+            durations=np.asarray(durations),
+            cost=float(0.5 * z @ P @ z),
+            zmp_min_margin=float(np.min(np.array(h) + margin - np.array(G) @ z)),
+            solve_time_s=time.perf_counter() - t0,
+            status="PIQP_SOLVED",
+            margin=margin,
+            com_height_m=h_com,
+            gravity=g,
+            samples_per_segment=samples,
+            continuity_residual=0.0,
+            iterations=-1,
+        )
+
+
+def median_plan_s(planner: CrawlPlanner, state, goal) -> tuple[float, object]:
+    pose = np.concatenate([state.base_pos, state.base_rpy])
+    times, plan = [], None
+    for _ in range(REPEATS):
+        plan = planner.plan_cycle(pose, state.joints, state.base_lin_vel, state.feet, goal)
+        times.append(plan.plan_s)
+    return statistics.median(times), plan
+
+
+def main() -> None:
+    cfg = compose(sys.argv[1:])
+    states, sim_s, physics_s = [], 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for start, goal in PAIRS:
+            result = walk_once(WalkOptions("cm", start, goal, False), cfg, Path(tmp))
+            if result.status != "reached":
+                raise SystemExit(f"benchmark walk {start} -> {goal}: {result.status}")
+            states += [(c.start, result.goal) for c in result.cycles]
+            sim_s += result.sim_time_s
+            physics_s += result.physics_s
+    planner, baseline = CrawlPlanner(cfg), DenseBaselinePlanner(cfg)
+    ours, base, qps = [], [], []
+    for state, goal in states:
+        t_ours, plan = median_plan_s(planner, state, goal)
+        t_base, plan_base = median_plan_s(baseline, state, goal)
+        if plan.candidate != plan_base.candidate:
+            raise SystemExit(f"baseline chose {plan_base.candidate}, planner {plan.candidate}")
+        ours.append(t_ours / ITERATIONS_PER_CYCLE)
+        base.append(t_base / ITERATIONS_PER_CYCLE)
+        qps.append(plan.certificate.solved)
+    plan_ms, base_ms = 1e3 * statistics.median(ours), 1e3 * statistics.median(base)
+    rtf = sim_s / physics_s
+    print(f"{len(states)} cycles from {len(PAIRS)} walks: planning {plan_ms:.2f} ms per iteration "
+          f"(dense rebuilt baseline {base_ms:.2f} ms), median QPs solved per cycle "
+          f"{statistics.median(qps):g} of 9; physics {rtf:.1f}x real time")  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "benchmark": "planner",
+                "cycles": len(states),
+                "plan_ms_median": round(plan_ms, 3),
+                "baseline_ms_median": round(base_ms, 3),
+                "ratio": round(base_ms / plan_ms, 2),
+                "qps_solved_median": statistics.median(qps),
+                "physics_realtime_factor": round(rtf, 1),
+                "goal_plan_ms": 10.0,
+                "goal_physics_realtime_factor": 20.0,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

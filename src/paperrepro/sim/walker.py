@@ -1,0 +1,175 @@
+"""The closed-loop walk of Algorithm 1: read S from the simulator, plan a cycle, execute it.
+
+A policy maps the measured state and the goal to one cycle of joint targets; the
+conventional method (CM) is :class:`PlannerPolicy`, the crawl planner run online. The walk
+stops when the base is within ``eval.stop_distance`` of the goal (``reached``), when the
+simulated time reaches ``eval.time_limit`` (``time_limit``), when the body tilts or sinks
+past the fall limits (``fell``), or when the policy cannot produce a cycle (``failed``, with
+the planner's or the IK's one-line reason).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from paperrepro.config import Config
+from paperrepro.planning.planner import CrawlPlanner, CyclePlan, PlanningError
+from paperrepro.robot.kinematics import JointLimitError, UnreachableError
+from paperrepro.sim.world import Execution, Measurement, World
+
+STATUSES = ("reached", "time_limit", "fell", "failed")
+
+
+@dataclass(frozen=True, eq=False)
+class CycleCommand:
+    """One cycle of targets from a policy: ``targets (n, 12)`` rad, ``stance (n, 4)`` bool."""
+
+    targets: np.ndarray
+    stance: np.ndarray
+    compute_s: float  # wall time the policy took (planning or inference)
+    plan: CyclePlan | None = None  # the planner's full plan, for CM
+
+
+class Policy(Protocol):
+    def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand: ...
+
+
+class PlannerPolicy:
+    """The conventional method: plan each cycle online with the crawl planner."""
+
+    def __init__(self, cfg: Config):
+        self.planner = CrawlPlanner(cfg)
+
+    def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
+        pose = np.concatenate([state.base_pos, state.base_rpy])
+        plan = self.planner.plan_cycle(pose, state.joints, state.base_lin_vel, state.feet, goal)
+        return CycleCommand(plan.joint_targets, plan.stance, plan.plan_s, plan)
+
+
+@dataclass(frozen=True, eq=False)
+class CycleRecord:
+    """What one cycle did: the state it started from and what was executed."""
+
+    start: Measurement
+    command: CycleCommand
+    execution: Execution
+
+
+@dataclass(frozen=True, eq=False)
+class WalkResult:
+    status: str
+    reason: str
+    start: np.ndarray  # (2,) m
+    goal: np.ndarray  # (2,) m
+    final: np.ndarray  # (2,) base position at the end (m)
+    wall_s: float  # T: wall time of the walk loop
+    compute_s: float  # of which planning or inference
+    physics_s: float  # of which physics
+    sim_time_s: float  # simulated time of the walk (settling excluded)
+    cycles: list[CycleRecord] = field(repr=False)
+
+    @property
+    def distance_m(self) -> float:
+        """D: distance from the final base position to the goal (m)."""
+        return float(np.hypot(*(self.goal - self.final)))
+
+    def concatenated(self, name: str) -> np.ndarray:
+        """One execution array over the whole walk, e.g. ``base_pose`` ``(n, 6)``."""
+        parts = [getattr(c.execution, name) for c in self.cycles]
+        return np.concatenate(parts) if parts else np.zeros((0,))
+
+    def summary(self) -> dict:
+        """The walk's figures as plain JSON-able values."""
+        pose = self.concatenated("base_pose")
+        stance = np.concatenate([c.command.stance[: c.execution.samples] for c in self.cycles]) \
+            if self.cycles else np.zeros((0, 4), dtype=bool)  # fmt: skip
+        supported = stance.sum(axis=1) >= 3 if stance.size else np.zeros(0, dtype=bool)
+        inside = self.concatenated("cop_inside")
+        plan_ms = [1e3 * c.command.compute_s for c in self.cycles]
+
+        def extreme(fn, column: int) -> float | None:
+            return round(float(fn(pose[:, column])), 5) if len(pose) else None
+
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "start": self.start.tolist(),
+            "goal": self.goal.tolist(),
+            "final": [round(float(v), 5) for v in self.final],
+            "D_m": round(self.distance_m, 5),
+            "T_s": round(self.wall_s, 4),
+            "compute_s": round(self.compute_s, 4),
+            "physics_s": round(self.physics_s, 4),
+            "other_s": round(self.wall_s - self.compute_s - self.physics_s, 4),
+            "sim_time_s": round(self.sim_time_s, 4),
+            "cycles": len(self.cycles),
+            "plan_ms_median": round(float(np.median(plan_ms)), 3) if plan_ms else None,
+            "roll_min": extreme(np.min, 3),
+            "roll_max": extreme(np.max, 3),
+            "pitch_min": extreme(np.min, 4),
+            "pitch_max": extreme(np.max, 4),
+            "cop_inside_fraction": (
+                round(float(inside[supported].mean()), 5) if supported.any() else None
+            ),
+        }
+
+
+def walk(
+    world: World,
+    policy: Policy,
+    cfg: Config,
+    start: np.ndarray,
+    goal: np.ndarray,
+    initial_angles: np.ndarray,
+    progress: Callable[[str], None] | None = None,
+) -> WalkResult:
+    """Walk from ``start`` to ``goal`` (m, (x, y)) in ``world`` under ``policy``."""
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    ev = cfg.eval
+    state = world.reset(start, 0.0, initial_angles)
+    t_begin, sim_begin = time.perf_counter(), state.sim_time_s
+    cycles: list[CycleRecord] = []
+    status, reason = "time_limit", f"simulated time reached eval.time_limit={ev.time_limit:g} s"
+    while state.sim_time_s - sim_begin < ev.time_limit:
+        left = float(np.hypot(*(goal - state.base_pos[:2])))
+        if left < ev.stop_distance:
+            status, reason = "reached", f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m"
+            break
+        try:
+            command = policy(state, goal)
+        except (PlanningError, UnreachableError, JointLimitError) as exc:
+            status, reason = "failed", f"cycle {len(cycles) + 1}: {exc}"
+            break
+        execution = world.execute(command.targets, command.stance, ev.fall_angle, ev.fall_height)
+        cycles.append(CycleRecord(state, command, execution))
+        state = world.measure()
+        if progress is not None:
+            progress(
+                f"cycle {len(cycles)}: "
+                f"S = ({state.base_pos[0]:+.3f}, {state.base_pos[1]:+.3f}) m, "
+                f"|G - S| = {np.hypot(*(goal - state.base_pos[:2])):.3f} m, "
+                f"compute {1e3 * command.compute_s:.1f} ms, "
+                f"sim {state.sim_time_s - sim_begin:.0f} s"
+            )
+        if execution.fell:
+            status, reason = "fell", f"cycle {len(cycles)}: {execution.fall_reason}"
+            break
+    wall = time.perf_counter() - t_begin
+    return WalkResult(
+        status=status,
+        reason=reason,
+        start=start,
+        goal=goal,
+        final=state.base_pos[:2].copy(),
+        wall_s=wall,
+        compute_s=sum(c.command.compute_s for c in cycles),
+        physics_s=sum(c.execution.physics_wall_s for c in cycles),
+        sim_time_s=state.sim_time_s - sim_begin,
+        cycles=cycles,
+    )

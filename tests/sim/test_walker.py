@@ -1,0 +1,108 @@
+"""The closed-loop walk in real PyBullet: the conventional method reaches its goal."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from paperrepro.config import compose
+from paperrepro.sim.campaign import random_pairs, run_pairs, summarise
+from paperrepro.walk import WalkOptions, walk_once
+
+KEYS = {"status", "D_m", "T_s", "sim_time_s", "cycles", "plan_ms_median", "roll_min", "roll_max",
+        "pitch_min", "pitch_max", "cop_inside_fraction"}  # fmt: skip
+
+
+def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
+    return walk_once(WalkOptions("cm", start, goal, False), compose(list(overrides)), tmp_path)
+
+
+def test_the_papers_walk_reaches_the_goal_upright(tmp_path: Path) -> None:
+    result = walk(tmp_path)
+    s = result.summary()
+    assert s["status"] == "reached" and s["D_m"] < 0.15
+    assert max(abs(s[k]) for k in ("roll_min", "roll_max", "pitch_min", "pitch_max")) < 0.1
+    assert s["cop_inside_fraction"] >= 0.99
+    # Progress every cycle, and the planner's footholds where the feet really went.
+    left = [np.hypot(*(c.start.base_pos[:2] - result.goal)) for c in result.cycles]
+    assert all(b < a - 0.05 for a, b in itertools.pairwise(left))
+    for record in result.cycles:
+        assert not record.execution.fell and not record.execution.other_contact.any()
+    assert s["sim_time_s"] == pytest.approx(4.0 * s["cycles"])
+    assert KEYS <= set(s)
+
+
+def test_walks_are_deterministic(tmp_path: Path) -> None:
+    a = walk(tmp_path, start=(0.1, 0.2), goal=(0.5, 0.0))
+    b = walk(tmp_path, start=(0.1, 0.2), goal=(0.5, 0.0))
+    np.testing.assert_array_equal(a.concatenated("base_pose"), b.concatenated("base_pose"))
+    np.testing.assert_array_equal(a.concatenated("commanded"), b.concatenated("commanded"))
+
+
+def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
+    timed = walk(tmp_path, ["eval.time_limit=5"], goal=(1.0, 0.0))
+    assert timed.status == "time_limit" and len(timed.cycles) == 2
+    fell = walk(tmp_path, ["eval.fall_height=0.16"])  # above the standing height: down at once
+    assert fell.status == "fell" and "base height" in fell.reason
+    failed = walk(tmp_path, ["planner.qp.zmp_margin=0.2"])
+    assert failed.status == "failed" and not failed.cycles
+    assert failed.reason.startswith("cycle 1: no feasible cycle") and "\n" not in failed.reason
+
+
+def test_pd_torque_actuator_walks_and_tilts_more(tmp_path: Path) -> None:
+    stiff = walk(tmp_path).summary()
+    soft = walk(tmp_path, ["sim.actuator=pd_torque"]).summary()
+    assert soft["status"] == "reached"
+    assert abs(soft["pitch_min"]) > abs(stiff["pitch_min"])
+
+
+def test_walk_command_prints_json_last(tmp_path: Path) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "paperrepro.walk", "method=cm", "start=[0,0]", "goal=[0,-0.25]"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    figures = json.loads(run.stdout.strip().splitlines()[-1])
+    assert figures["status"] == "reached" and KEYS <= set(figures)
+    assert "cycle 1: S = (" in run.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["method=xx"], "method='xx': expected one of 'cm'"),
+        (["goal=[1]"], "goal=[1]: expected a list of 2 items"),
+        (["eval.nope=1"], "unknown key 'eval.nope'"),
+        (["gui"], "argument 'gui': expected KEY=VALUE"),
+    ],
+)
+def test_walk_command_bad_input_is_one_line(tmp_path: Path, args, expected) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "paperrepro.walk", *args],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 2
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and expected in lines[0]
+
+
+def test_random_pairs_are_seeded_and_in_range() -> None:
+    pairs = random_pairs(200, 7, 0.2, 1.0)
+    np.testing.assert_array_equal(pairs, random_pairs(200, 7, 0.2, 1.0))
+    distance = np.linalg.norm(pairs[:, 1] - pairs[:, 0], axis=1)
+    assert distance.min() >= 0.2 and distance.max() <= 1.0
+    heading = np.arctan2(*(pairs[:, 1] - pairs[:, 0]).T[::-1])
+    assert np.histogram(heading, bins=4, range=(-np.pi, np.pi))[0].min() > 30  # all directions
+
+
+def test_campaign_of_two_walks(tmp_path: Path) -> None:
+    walks = run_pairs([], random_pairs(2, 1, 0.2, 0.4), processes=1)
+    summary = summarise(walks)
+    assert summary["walks"] == 2 and summary["reached"] == 2
+    assert summary["cop_inside_fraction_min"] >= 0.99
