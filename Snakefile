@@ -8,6 +8,7 @@ min_version("9.0")
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/robot.smk"
+include: "workflow/rules/dataset.smk"
 
 
 rule all:
@@ -15,3 +16,5 @@ rule all:
     input:
         config=rules.resolved_config.output.config,
         urdf=rules.robot.output.urdf,
+        dataset=rules.clean_dataset.output.cycles,
+        fig3=rules.fig3.output.figure,

@@ -22,7 +22,7 @@ def test_default_composes_to_typed_config(cfg: Config) -> None:
     assert cfg.robot.link_lengths == (0.114, 0.1389, 0.2484)
     assert [h.x for h in cfg.robot.hips] == [-0.1536, 0.1536, 0.1536, -0.1536]
     assert isinstance(cfg.planner.qp.zmp_margin, float)
-    assert isinstance(cfg.datagen.runs, int) and cfg.datagen.runs == 400
+    assert isinstance(cfg.datagen.runs, int) and cfg.datagen.runs == 200  # paper: 400
     assert cfg.eval.goal == (0.0, -0.25) and cfg.eval.stop_distance == 0.15
 
 
@@ -31,7 +31,7 @@ def test_paper_profile_sets_the_papers_protocol() -> None:
     assert paper.exp == "paper"
     assert paper.train.epochs == (100, 500, 1000, 2500, 5000, 7500, 10000)
     assert paper.train.batch_size == 1 and paper.train.n_splits == 4
-    assert paper.train.random_state == 1
+    assert paper.train.random_state == 1 and paper.datagen.runs == 400
 
 
 def test_overrides_apply_with_types() -> None:

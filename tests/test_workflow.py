@@ -68,7 +68,8 @@ def test_bad_config_stops_before_any_job_with_one_line(tmp_path, config, expecte
 
 def test_run_writes_resolved_config_and_urdf(tmp_path: Path, bullet) -> None:
     overrides = "overrides=robot.mounting=printed datagen.runs=7 train.epochs=[3,9]"
-    run = snakemake(tmp_path, "-c1", "all", "--config", overrides)
+    targets = ["results/default/config.yaml", "results/default/robot/robot.urdf"]
+    run = snakemake(tmp_path, "-c1", "--config", overrides, "--", *targets)
     assert run.returncode == 0, run.stderr
     out = tmp_path / "results" / "default"
     resolved = yaml.safe_load((out / "config.yaml").read_text())
@@ -78,5 +79,27 @@ def test_run_writes_resolved_config_and_urdf(tmp_path: Path, bullet) -> None:
     body = pb.loadURDF(str(out / "robot" / "robot.urdf"), physicsClientId=client)
     assert pb.getNumJoints(body, physicsClientId=client) == 16
     # Nothing is left to do: the outputs are complete and up to date.
-    again = snakemake(tmp_path, "-n", "all", "--config", overrides)
+    again = snakemake(tmp_path, "-n", "--config", overrides, "--", *targets)
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
+
+
+def test_tiny_profile_makes_the_dataset_and_figure_3(tmp_path: Path) -> None:
+    run = snakemake(
+        tmp_path, "-c2", "--config", "profile=tiny", "--",
+        "results/tiny/dataset/cycles.npz", "results/tiny/figures/fig3.png",
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    out = tmp_path / "results" / "tiny"
+    import json
+
+    import numpy as np
+
+    with np.load(out / "dataset" / "cycles.npz") as data:
+        x, y = data["X"], data["Y"]
+    summary = json.loads((out / "dataset" / "summary.json").read_text())
+    assert x.shape == (summary["cycles_kept"], 4) and y.shape == (len(x), 240, 12)
+    assert summary["runs"] == 3 and summary["runs_by_status"] == {"reached": 3}
+    assert (out / "figures" / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for r in range(3):
+        assert (out / "benchmarks" / "runs" / f"{r}.tsv").is_file()
+        assert "reached" in (out / "logs" / "runs" / f"{r}.log").read_text()

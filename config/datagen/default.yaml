@@ -2,4 +2,4 @@
 runs: 400                     # paper: 400
 seed: 0
 min_distance: 0.2             # m between start and goal
-max_distance: 1.0
+max_distance: 1.25            # m; with min_distance 0.2 about 6.3 cycles a run, the paper's 2508 / 400

@@ -211,8 +211,31 @@ class Config:
         _check_relations(self)
 
 
-def _check_relations(cfg: Config) -> None:
-    """Checks that span more than one field."""
+@dataclass(frozen=True)
+class WalkSetup:
+    """The part of the config one walk depends on: robot, planner, simulation, stop rules.
+
+    :class:`Config` has the same attributes, so anything that takes a WalkSetup takes a
+    Config too; the workflow passes only this part to the walking rules, so that changing,
+    say, the training settings does not re-run the walks.
+    """
+
+    robot: RobotConfig
+    planner: PlannerConfig
+    sim: SimConfig
+    eval: EvalConfig
+
+    def __post_init__(self) -> None:
+        _check_walk(self)
+
+
+def walk_setup(cfg: Config) -> WalkSetup:
+    """The walking part of ``cfg``."""
+    return WalkSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval)
+
+
+def _check_walk(cfg: Config | WalkSetup) -> None:
+    """Checks that span more than one field of the walking part."""
     for k, joint in enumerate(cfg.robot.joints, start=1):
         if joint.lower >= joint.upper:
             raise ConfigError(
@@ -228,6 +251,11 @@ def _check_relations(cfg: Config) -> None:
         )
     if not cfg.planner.miqp.stride_fractions:
         raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")
+
+
+def _check_relations(cfg: Config) -> None:
+    """Checks that span more than one field."""
+    _check_walk(cfg)
     if cfg.datagen.min_distance > cfg.datagen.max_distance:
         raise ConfigError(
             f"datagen.min_distance={cfg.datagen.min_distance}: expected at most "
@@ -525,6 +553,7 @@ __all__ = [
     "RobotConfig",
     "SimConfig",
     "TrainConfig",
+    "WalkSetup",
     "build",
     "compose",
     "compose_from_snakemake",
@@ -532,4 +561,5 @@ __all__ = [
     "load_config",
     "save_config",
     "to_dict",
+    "walk_setup",
 ]

@@ -32,6 +32,14 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
         raise
 
 
+def save_npz(path: str | os.PathLike[str], **arrays) -> None:
+    """Write arrays to a compressed ``.npz`` at ``path`` atomically."""
+    import numpy as np
+
+    with atomic_write(path, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
+
+
 def write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_write(path, "w") as handle:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from paperrepro.config import compose
-from paperrepro.sim.campaign import random_pairs, run_pairs, summarise
+from paperrepro.sim.campaign import run_pairs, summarise
+from paperrepro.sim.pairs import random_pairs, start_goal
 from paperrepro.walk import WalkOptions, walk_once
 
 KEYS = {"status", "D_m", "T_s", "sim_time_s", "cycles", "plan_ms_median", "roll_min", "roll_max",
@@ -99,6 +100,7 @@ def test_random_pairs_are_seeded_and_in_range() -> None:
     assert distance.min() >= 0.2 and distance.max() <= 1.0
     heading = np.arctan2(*(pairs[:, 1] - pairs[:, 0]).T[::-1])
     assert np.histogram(heading, bins=4, range=(-np.pi, np.pi))[0].min() > 30  # all directions
+    np.testing.assert_array_equal(start_goal(7, 150, 0.2, 1.0), pairs[150])  # index-seeded
 
 
 def test_campaign_of_two_walks(tmp_path: Path) -> None:

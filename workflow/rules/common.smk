@@ -2,7 +2,7 @@
 import sys
 from pathlib import Path
 
-from paperrepro.config import ConfigError, compose_from_snakemake, to_dict
+from paperrepro.config import ConfigError, compose_from_snakemake, to_dict, walk_setup
 
 try:
     CFG = compose_from_snakemake(config, config_dir=Path(workflow.basedir) / "config")

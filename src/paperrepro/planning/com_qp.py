@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from qpsolvers import Problem, solve_problem
-from scipy.optimize import linprog
 
 from paperrepro.planning.quintic import N_COEFFS, basis, cost_matrix
 
@@ -693,6 +692,8 @@ def solve_com(
 
 def _region_empty(H: np.ndarray, margin: float) -> bool:
     """True if no point is at least ``margin`` inside all half-planes of ``H``."""
+    from scipy.optimize import linprog  # diagnostics only: keep it off the import path
+
     res = linprog(
         c=np.zeros(2),
         A_ub=H[:, :2],

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from paperrepro.config import Config
+from paperrepro.config import Config, WalkSetup
 from paperrepro.robot import kinematics
 from paperrepro.robot.model import N_LEGS, RobotModel
 
@@ -36,7 +36,7 @@ class Stance:
     foot_height: float
 
 
-def nominal_stance(cfg: Config, model: RobotModel | None = None) -> Stance:
+def nominal_stance(cfg: Config | WalkSetup, model: RobotModel | None = None) -> Stance:
     """The nominal stance of the configured robot and gait (joint limits checked)."""
     model = model or RobotModel.from_config(cfg.robot)
     gait = cfg.planner.gait

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from paperrepro.config import Config
+from paperrepro.config import Config, WalkSetup
 from paperrepro.planning import com_qp, gait, miqp
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import support_polygon
@@ -80,7 +80,7 @@ class CyclePlan:
 class CrawlPlanner:
     """Plans cycles for one configuration; what does not change between cycles is built once."""
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: Config | WalkSetup):
         self.cfg = cfg
         self.model = RobotModel.from_config(cfg.robot)
         self.stance = gait.nominal_stance(cfg, self.model)

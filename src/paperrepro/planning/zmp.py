@@ -53,6 +53,11 @@ class Polygon:
     vertices: np.ndarray
     halfplanes: np.ndarray
 
+    def contains(self, point: np.ndarray) -> bool:
+        """Whether the point (x, y) (m) lies inside or on the polygon."""
+        h = self.halfplanes
+        return bool(np.all(h[:, 0] * point[0] + h[:, 1] * point[1] + h[:, 2] <= 0.0))
+
     @property
     def area(self) -> float:
         x, y = self.vertices[:, 0], self.vertices[:, 1]

@@ -1,12 +1,10 @@
 """Many seeded walks: random start/goal pairs, walked in parallel worlds, summarised.
 
-``python -m paperrepro.sim.campaign pairs=100 seed=123 [processes=2] [KEY=VALUE ...]`` walks
-``pairs`` seeded start/goal pairs with the conventional method and prints, per walk, one
-line, then a summary, and as the last stdout line one JSON object: statuses, success count,
-centre-of-pressure check, D, tilt and planning time.
-
-Pairs: start uniform in the square [-1, 1]^2 m, direction uniform over the circle, distance
-uniform in [min_distance, max_distance] (``datagen`` defaults, 0.2-1.0 m).
+``python -m paperrepro.sim.campaign pairs=100 seed=123 [processes=2] [min_cm=20] [max_cm=100]
+[KEY=VALUE ...]`` walks ``pairs`` seeded start/goal pairs (:mod:`paperrepro.sim.pairs`:
+start in [-1, 1]^2 m, any direction, min_cm to max_cm apart) with the conventional method,
+prints one line per walk to stderr, and as the last stdout line one JSON object: statuses,
+success count, centre-of-pressure check, D, tilt and planning time.
 """
 
 from __future__ import annotations
@@ -21,19 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from paperrepro.config import Config, ConfigError, compose
-
-
-def random_pairs(
-    n: int, seed: int, min_distance: float, max_distance: float, half_width: float = 1.0
-) -> np.ndarray:
-    """``(n, 2, 2)`` seeded (start, goal) pairs in m; the same on every machine."""
-    rng = np.random.default_rng(seed)
-    start = rng.uniform(-half_width, half_width, size=(n, 2))
-    heading = rng.uniform(-np.pi, np.pi, size=n)
-    distance = rng.uniform(min_distance, max_distance, size=n)
-    goal = start + distance[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
-    return np.stack([start, goal], axis=1)
+from paperrepro.config import ConfigError, compose
+from paperrepro.sim.pairs import random_pairs
 
 
 def _walk_pair(args: tuple[list[str], list[float], list[float]]) -> dict:
@@ -83,7 +70,7 @@ def summarise(walks: list[dict]) -> dict:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    own = {"pairs": 100, "seed": 123, "processes": 2}
+    own = {"pairs": 100, "seed": 123, "processes": 2, "min_cm": 20, "max_cm": 100}
     overrides = []
     for arg in args:
         key, _, value = arg.partition("=")
@@ -96,12 +83,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             overrides.append(arg)
     try:
-        cfg: Config = compose(overrides)
+        compose(overrides)  # fail here, once, rather than in every worker
     except ConfigError as exc:
         print(f"campaign: config error: {exc}", file=sys.stderr)
         return 2
-    d = cfg.datagen
-    pairs = random_pairs(own["pairs"], own["seed"], d.min_distance, d.max_distance)
+    pairs = random_pairs(own["pairs"], own["seed"], own["min_cm"] / 100, own["max_cm"] / 100)
     walks = run_pairs(overrides, pairs, own["processes"])
     for k, w in enumerate(walks):
         print(

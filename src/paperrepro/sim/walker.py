@@ -17,7 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
-from paperrepro.config import Config
+from paperrepro.config import Config, WalkSetup
 from paperrepro.planning.planner import CrawlPlanner, CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
@@ -42,7 +42,7 @@ class Policy(Protocol):
 class PlannerPolicy:
     """The conventional method: plan each cycle online with the crawl planner."""
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: Config | WalkSetup):
         self.planner = CrawlPlanner(cfg)
 
     def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
@@ -122,7 +122,7 @@ class WalkResult:
 def walk(
     world: World,
     policy: Policy,
-    cfg: Config,
+    cfg: Config | WalkSetup,
     start: np.ndarray,
     goal: np.ndarray,
     initial_angles: np.ndarray,

@@ -34,8 +34,8 @@ import pybullet as pb
 import pybullet_data
 from numpy.typing import ArrayLike
 
-from paperrepro.config import Config
-from paperrepro.planning.zmp import DegeneratePolygonError, signed_margin, support_polygon
+from paperrepro.config import Config, WalkSetup
+from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, N_LEGS, RobotModel
 from paperrepro.robot.urdf import foot_link_name
 
@@ -127,7 +127,7 @@ def interpolate_targets(previous: np.ndarray, targets: np.ndarray, steps: int) -
     return out
 
 
-def steps_per_sample(cfg: Config) -> int:
+def steps_per_sample(cfg: Config | WalkSetup) -> int:
     """Physics steps per control sample; ValueError unless the rates divide exactly."""
     physics, control = cfg.sim.physics_hz, cfg.planner.gait.control_rate_hz
     ratio = physics / control
@@ -155,7 +155,9 @@ class World:
     not an integer multiple of ``planner.gait.control_rate_hz``.
     """
 
-    def __init__(self, cfg: Config, urdf_path: str | os.PathLike[str], gui: bool = False):
+    def __init__(
+        self, cfg: Config | WalkSetup, urdf_path: str | os.PathLike[str], gui: bool = False
+    ):
         self.cfg = cfg
         self.steps_per_sample = steps_per_sample(cfg)  # before connecting: nothing to leak
         path = Path(urdf_path)
@@ -462,7 +464,7 @@ class World:
             polygon = support_polygon(self._feet_xy()[stance])
         except DegeneratePolygonError:
             return False
-        return bool(signed_margin(cop, polygon) >= 0)
+        return polygon.contains(cop)
 
     def _fall(self, pose: np.ndarray, fall_angle: float, fall_height: float, i: int):
         when = f"at sample {i} (t = {self.sim_time_s:.3f} s)"

@@ -1,0 +1,8 @@
+# @package _global_
+# The smallest end-to-end run, for tests: a few short walks.
+exp: tiny
+profile: tiny
+datagen:
+  runs: 3
+  min_distance: 0.2
+  max_distance: 0.35

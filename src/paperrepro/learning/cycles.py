@@ -1,0 +1,145 @@
+"""From runs to the training set: four consecutive iterations make one walking cycle.
+
+A cycle's input is X = (S_x, S_y, G_x, G_y), the base position read from the simulator at
+the cycle's start and the goal (m); its output Y is the 240 x 12 joint targets of its four
+iterations (rad), in joint-index order. Cycles with fewer than 240 executed samples are
+dropped (a walk that stopped inside a cycle), and so is every cycle of a run that fell or
+failed: the dataset holds stable walking only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from paperrepro.io import save_npz, write_text
+from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
+from paperrepro.robot.model import N_JOINTS
+
+PAPER_RUNS, PAPER_CYCLES = 400, 2508
+REQUIRED = ("cycle", "S", "G", "targets", "steps", "status", "reason", "run")
+KEPT_STATUSES = ("reached", "time_limit")
+
+
+class DatasetError(ValueError):
+    """A run or dataset file that cannot be used (one-line message naming the file)."""
+
+
+def load_run(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Read and check one ``runs/{run}.npz``."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
+            record = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such run file") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise DatasetError(
+            f"{path}: not a readable run file ({type(exc).__name__}: {exc})"
+        ) from None
+    missing = [k for k in REQUIRED if k not in record]
+    if missing:
+        raise DatasetError(f"{path}: run file lacks {missing}: expected a generate_run record")
+    n = len(record["cycle"])
+    targets = record["targets"]
+    if targets.ndim != 3 or targets.shape[0] != n or targets.shape[2] != N_JOINTS:
+        raise DatasetError(
+            f"{path}: targets has shape {targets.shape}: expected ({n}, samples, {N_JOINTS})"
+        )
+    if record["S"].shape != (n, 3) or record["G"].shape != (n, 2) or record["steps"].shape != (n,):
+        raise DatasetError(f"{path}: S, G or steps do not have one row per iteration ({n})")
+    return record
+
+
+def cycles_of(record: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, Counter]:
+    """The complete cycles of one run: X ``(m, 4)``, Y ``(m, 240, 12)``, and drop reasons."""
+    drops: Counter = Counter()
+    status = str(record["status"])
+    per_step = record["targets"].shape[1]
+    xs, ys = [], []
+    for c in np.unique(record["cycle"]):
+        rows = np.flatnonzero(record["cycle"] == c)
+        steps = int(record["steps"][rows].sum())
+        if status not in KEPT_STATUSES:
+            drops[f"run {status}"] += 1
+        elif len(rows) != ITERATIONS_PER_CYCLE or steps < ITERATIONS_PER_CYCLE * per_step:
+            drops[f"fewer than {ITERATIONS_PER_CYCLE * per_step} steps"] += 1
+        elif not np.all(np.isfinite(record["targets"][rows])):
+            drops["non-finite targets"] += 1
+        else:
+            first = rows[0]
+            xs.append(np.r_[record["S"][first, :2], record["G"][first]])
+            ys.append(record["targets"][rows].reshape(-1, N_JOINTS))
+    samples = ITERATIONS_PER_CYCLE * per_step
+    x = np.array(xs).reshape(-1, 4)
+    y = np.array(ys).reshape(-1, samples, N_JOINTS)
+    return x, y, drops
+
+
+def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Gather every run into X ``(n, 4)`` and Y ``(n, 240, 12)``, with the counts."""
+    xs, ys = [], []
+    statuses: Counter = Counter()
+    drops: Counter = Counter()
+    iterations = 0
+    for path in paths:
+        record = load_run(path)
+        statuses[str(record["status"])] += 1
+        iterations += len(record["cycle"])
+        x, y, dropped = cycles_of(record)
+        xs.append(x)
+        ys.append(y)
+        drops.update(dropped)
+    if not xs:
+        raise DatasetError("no run files given: expected runs/{run}.npz for every run")
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise DatasetError("the gathered dataset has non-finite values")
+    summary = {
+        "runs": len(paths),
+        "runs_by_status": dict(sorted(statuses.items())),
+        "iterations": iterations,
+        "cycles_kept": len(x),
+        "cycles_dropped": sum(drops.values()),
+        "dropped_because": dict(sorted(drops.items())),
+        "shapes": {"X": list(x.shape), "Y": list(y.shape)},
+        "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
+    }
+    return x, y, summary
+
+
+def save_dataset(x: np.ndarray, y: np.ndarray, summary: dict, npz: Path, summary_json: Path):
+    """Write ``cycles.npz`` and ``summary.json`` atomically."""
+    save_npz(npz, X=x, Y=y)
+    write_text(summary_json, json.dumps(summary, indent=2) + "\n")
+
+
+def load_dataset(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``cycles.npz``: X ``(n, 4)`` and Y ``(n, 240, 12)``, checked."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
+            x, y = data["X"], data["Y"]
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such dataset file (run the clean_dataset rule)") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise DatasetError(
+            f"{path}: not a readable dataset ({type(exc).__name__}: {exc})"
+        ) from None
+    if (
+        x.ndim != 2
+        or x.shape[1] != 4
+        or y.ndim != 3
+        or y.shape[0] != x.shape[0]
+        or y.shape[2] != N_JOINTS
+    ):
+        raise DatasetError(
+            f"{path}: X {x.shape} and Y {y.shape}: expected (n, 4) and (n, samples, {N_JOINTS})"
+        )
+    return x, y

@@ -1,0 +1,53 @@
+"""The paper's figures, drawn from the workflow's outputs (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from paperrepro.io import atomic_write
+from paperrepro.robot.model import JOINT_KINDS, JOINTS_PER_LEG, N_LEGS
+
+
+def save_figure(fig, path: str | os.PathLike[str], dpi: int) -> None:
+    """Write ``fig`` to ``path`` (format from the suffix) atomically, then close it."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=Path(path).suffix.lstrip("."), dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    with atomic_write(path, "wb") as handle:
+        handle.write(buffer.getvalue())
+
+
+def fig3_joint_trajectories(
+    targets: np.ndarray, control_rate_hz: float, start, goal, path, dpi: int = 150
+) -> None:
+    """Figure 3: the joint targets ``(n, 12)`` (rad) of one dataset walk against time (s).
+
+    One panel per leg, its three joints (coxa j1, femur j2, tibia j3) in each; dotted lines
+    mark the cycle boundaries.
+    """
+    targets = np.asarray(targets)
+    t = np.arange(1, len(targets) + 1) / control_rate_hz
+    fig, axes = plt.subplots(N_LEGS, 1, figsize=(8, 9), sharex=True)
+    cycle = 4 * 60 / control_rate_hz
+    for leg, ax in enumerate(axes):
+        for k, kind in enumerate(JOINT_KINDS):
+            ax.plot(t, targets[:, JOINTS_PER_LEG * leg + k], label=f"j{k + 1} ({kind})")
+        for boundary in np.arange(cycle, t[-1], cycle):
+            ax.axvline(boundary, color="0.8", linestyle=":", linewidth=0.8)
+        ax.set_ylabel(f"leg {leg + 1}\nangle (rad)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncol=3, fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(
+        f"Figure 3: joint trajectories of the data, walk ({start[0]:g}, {start[1]:g}) -> "
+        f"({goal[0]:g}, {goal[1]:g}) m"
+    )
+    save_figure(fig, path, dpi)

@@ -1,0 +1,48 @@
+# Data generation (Algorithm 1): one job per run, then the cleaning of all runs into cycles.
+
+
+rule generate_run:
+    input:
+        urdf=rules.robot.output.urdf,
+    output:
+        run=f"{OUT}/runs/{{run}}.npz",
+    params:
+        setup=to_dict(walk_setup(CFG)),
+        datagen=to_dict(CFG.datagen),
+    log:
+        f"{OUT}/logs/runs/{{run}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/runs/{{run}}.tsv"
+    wildcard_constraints:
+        run=r"\d+",
+    threads: 1
+    script:
+        "../scripts/generate_run.py"
+
+
+rule clean_dataset:
+    input:
+        runs=expand(rules.generate_run.output.run, run=range(CFG.datagen.runs)),
+    output:
+        cycles=f"{OUT}/dataset/cycles.npz",
+        summary=f"{OUT}/dataset/summary.json",
+    log:
+        f"{OUT}/logs/clean_dataset.log",
+    benchmark:
+        f"{OUT}/benchmarks/clean_dataset.tsv"
+    script:
+        "../scripts/clean_dataset.py"
+
+
+rule fig3:
+    input:
+        run=expand(rules.generate_run.output.run, run=0)[0],
+    output:
+        figure=report(f"{OUT}/figures/fig3.png", category="Dataset", caption="../report/fig3.rst"),
+    params:
+        control_rate_hz=CFG.planner.gait.control_rate_hz,
+        dpi=CFG.report.dpi,
+    log:
+        f"{OUT}/logs/fig3.log",
+    script:
+        "../scripts/fig3.py"

@@ -1,0 +1,16 @@
+"""Gather every run into walking cycles (results/{exp}/dataset/cycles.npz, summary.json)."""
+
+import json
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from snakemake.script import snakemake
+
+sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
+
+from paperrepro.learning.cycles import clean, save_dataset  # noqa: E402
+
+x, y, summary = clean(snakemake.input.runs)
+save_dataset(x, y, summary, snakemake.output.cycles, snakemake.output.summary)
+print(json.dumps(summary), file=sys.stderr)
