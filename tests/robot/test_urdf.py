@@ -41,15 +41,11 @@ def test_urdf_has_12_revolute_joints_with_configured_limits(bullet, cfg: Config,
     assert mass == pytest.approx(r.body_mass + 4 * (sum(r.link_masses) + r.foot_mass))
 
 
-@pytest.mark.parametrize("mounting", ["radial", "printed"])
-def test_our_fk_matches_pybullet_link_frames(bullet, tmp_path, mounting: str) -> None:
-    cfg = compose([f"robot.mounting={mounting}"])
-    model = RobotModel.from_config(cfg.robot)
-    pb, client, body, joints = load(bullet, cfg, tmp_path)
+def random_poses(pb, client, body, joints, model: RobotModel, seed: int, count: int):
+    """Put the robot in ``count`` random joint configurations and base poses; yield each."""
     revolute = [j[0] for j in joints if j[2] == pb.JOINT_REVOLUTE]
-    rng = np.random.default_rng(4)
-    worst = 0.0
-    for _ in range(25):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
         q = rng.uniform(model.lower, model.upper)
         pose = np.r_[rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)]
         pb.resetBasePositionAndOrientation(
@@ -57,6 +53,16 @@ def test_our_fk_matches_pybullet_link_frames(bullet, tmp_path, mounting: str) ->
         )
         for index, angle in zip(revolute, q, strict=True):
             pb.resetJointState(body, index, angle, physicsClientId=client)
+        yield q, pose
+
+
+@pytest.mark.parametrize("mounting", ["radial", "printed"])
+def test_our_fk_matches_pybullet_link_frames(bullet, tmp_path, mounting: str) -> None:
+    cfg = compose([f"robot.mounting={mounting}"])
+    model = RobotModel.from_config(cfg.robot)
+    pb, client, body, joints = load(bullet, cfg, tmp_path)
+    worst = 0.0
+    for q, pose in random_poses(pb, client, body, joints, model, seed=4, count=25):
         ours = K.leg_points(model, q, pose)  # (4 legs, 4 points, 3)
         for leg in range(4):
             for point in range(4):  # coxa, femur, tibia link frames, then the foot
@@ -79,16 +85,7 @@ def test_urdf_is_deterministic_and_well_formed(cfg: Config, tmp_path) -> None:
 def test_centre_of_mass_matches_pybullet_link_masses(bullet, cfg: Config, tmp_path) -> None:
     model = RobotModel.from_config(cfg.robot)
     pb, client, body, joints = load(bullet, cfg, tmp_path)
-    revolute = [j[0] for j in joints if j[2] == pb.JOINT_REVOLUTE]
-    rng = np.random.default_rng(5)
-    for _ in range(10):
-        q = rng.uniform(model.lower, model.upper)
-        pose = np.r_[rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)]
-        pb.resetBasePositionAndOrientation(
-            body, pose[:3], pb.getQuaternionFromEuler(pose[3:]), physicsClientId=client
-        )
-        for index, angle in zip(revolute, q, strict=True):
-            pb.resetJointState(body, index, angle, physicsClientId=client)
+    for q, pose in random_poses(pb, client, body, joints, model, seed=5, count=10):
         total = model.body_mass * pose[:3]
         for link in range(len(joints)):
             mass = pb.getDynamicsInfo(body, link, physicsClientId=client)[0]

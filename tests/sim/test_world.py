@@ -119,14 +119,18 @@ def test_reset_places_the_robot_and_measure_agrees_with_the_kinematics(urdf) -> 
 # --------------------------------------------------------------------------- tracking
 
 
-def test_a_lifted_leg_tracks_its_joint_targets(urdf) -> None:
-    cfg = config("position")
-    q = nominal_stance(cfg).angles
+def lift_leg1(cfg, urdf):
+    """Shift onto legs 2-4, then lift leg 1; returns the execution, final state and stance."""
     targets, stance = shift_then_lift_leg1(cfg)
     with World(cfg, urdf) as world:
-        world.reset([0.0, 0.0], 0.0, q)
+        world.reset([0.0, 0.0], 0.0, nominal_stance(cfg).angles)
         ex = world.execute(targets, stance)
-        end = world.measure()
+        return ex, world.measure(), stance
+
+
+def test_a_lifted_leg_tracks_its_joint_targets(urdf) -> None:
+    cfg = config("position")
+    ex, end, stance = lift_leg1(cfg, urdf)
     assert not ex.fell
     assert np.abs(ex.joints - ex.commanded).max() < 0.02
     assert ex.foot_contact[:10].all()  # all four stand during the shift
@@ -141,13 +145,7 @@ def test_a_lifted_leg_tracks_its_joint_targets(urdf) -> None:
 
 @pytest.mark.parametrize("actuator", ACTUATORS)
 def test_lifted_leg_settles_without_oscillation(urdf, actuator: str) -> None:
-    cfg = config(actuator)
-    q = nominal_stance(cfg).angles
-    targets, stance = shift_then_lift_leg1(cfg)
-    with World(cfg, urdf) as world:
-        world.reset([0.0, 0.0], 0.0, q)
-        ex = world.execute(targets, stance)
-        end = world.measure()
+    ex, end, _ = lift_leg1(config(actuator), urdf)
     assert not ex.fell and not ex.foot_contact[60:, 0].any()
     assert np.abs(end.joint_vel).max() < 0.05  # rad/s: the explicit PD is inside its limit
     assert np.abs(ex.joints - ex.commanded).max() < 0.08  # pd_torque sags under load

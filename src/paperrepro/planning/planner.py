@@ -33,7 +33,7 @@ import numpy as np
 from paperrepro.config import Config, WalkSetup
 from paperrepro.planning import com_qp, gait, miqp
 from paperrepro.planning.quintic import evaluate
-from paperrepro.planning.zmp import support_polygon
+from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
 from paperrepro.robot import kinematics
 from paperrepro.robot.model import N_LEGS, RobotModel
 
@@ -157,19 +157,25 @@ class CrawlPlanner:
             return weight * float(np.hypot(*(to_goal - c.stride * direction)))
 
         def solve(c: Candidate):
+            what = f"stride {c.stride:.3f} m, shift {c.shift}"
             targets = footholds(c)
             now = feet.copy()
             halfplanes = []
-            for leg in order:
-                halfplanes.append(support_polygon(now[:, :2]).halfplanes)
-                others = [i for i in range(N_LEGS) if i != leg]
-                halfplanes.append(support_polygon(now[others, :2]).halfplanes)
-                now[leg] = targets[leg]
+            try:
+                for leg in order:
+                    halfplanes.append(support_polygon(now[:, :2]).halfplanes)
+                    others = [i for i in range(N_LEGS) if i != leg]
+                    halfplanes.append(support_polygon(now[others, :2]).halfplanes)
+                    now[leg] = targets[leg]
+            except DegeneratePolygonError as exc:
+                raise miqp.Infeasible(f"{what}: {exc}") from None
             t = time.perf_counter()
             try:
                 solution = self.solve_qp(c.shift, halfplanes, start, end, margin, labels)
             except com_qp.ComQpInfeasible as exc:
-                raise miqp.Infeasible(f"stride {c.stride:.3f} m, shift {c.shift}: {exc}") from None
+                raise miqp.Infeasible(f"{what}: {exc}") from None
+            except com_qp.ComQpSolverError as exc:  # numerical failure: not a solution either
+                raise miqp.Infeasible(f"{what}: piqp failed: {exc}") from None
             finally:
                 qp_time[0] += time.perf_counter() - t
             return solution, solution.cost + progress(c)

@@ -44,10 +44,11 @@ def fig3_joint_trajectories(
             ax.axvline(boundary, color="0.8", linestyle=":", linewidth=0.8)
         ax.set_ylabel(f"leg {leg + 1}\nangle (rad)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", ncol=3, fontsize=8)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(
         f"Figure 3: joint trajectories of the data, walk ({start[0]:g}, {start[1]:g}) -> "
         f"({goal[0]:g}, {goal[1]:g}) m"
     )
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=3,
+               bbox_to_anchor=(0.5, 0.955), frameon=False)  # fmt: skip
     save_figure(fig, path, dpi)
