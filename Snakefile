@@ -9,6 +9,7 @@ min_version("9.0")
 include: "workflow/rules/common.smk"
 include: "workflow/rules/robot.smk"
 include: "workflow/rules/dataset.smk"
+include: "workflow/rules/train.smk"
 
 
 rule all:
@@ -18,3 +19,4 @@ rule all:
         urdf=rules.robot.output.urdf,
         dataset=rules.clean_dataset.output.cycles,
         fig3=rules.fig3.output.figure,
+        fig6=rules.fig6.output.figure,

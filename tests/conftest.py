@@ -6,8 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from paperrepro.config import Config, compose
-from paperrepro.robot.model import RobotModel
+from paperrepro.learning.backend import configure
+
+# One Keras backend per process, fixed before anything imports Keras: the default's, JAX,
+# with one thread per pool as the training rule runs it.
+configure("jax", 1)
+
+from paperrepro.config import Config, compose  # noqa: E402
+from paperrepro.robot.model import RobotModel  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

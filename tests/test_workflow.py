@@ -120,3 +120,21 @@ def test_paperrepro_command_checks_overrides_then_runs_snakemake(tmp_path: Path)
     )  # fmt: skip
     assert dry.returncode == 0, dry.stderr
     assert "results/tiny/runs/1.npz" in dry.stdout and "results/tiny/runs/2.npz" not in dry.stdout
+
+
+def test_tiny_profile_trains_one_joint_through_both_milestones(tmp_path: Path) -> None:
+    import json
+
+    import keras  # the models are plain Keras files
+
+    target = "results/tiny/models/joint4/epochs4/metrics.json"
+    run = snakemake(tmp_path, "-c2", "--config", "profile=tiny", "--", target)
+    assert run.returncode == 0, run.stderr
+    out = tmp_path / "results" / "tiny" / "models" / "joint4"
+    metrics = json.loads((out / "epochs4" / "metrics.json").read_text())
+    assert metrics["epochs"] == 4 and len(metrics["folds"]) == 4
+    assert (out / "epochs2" / "state.npz").is_file()  # 4 resumed from 2
+    model = keras.saving.load_model(out / "epochs4" / "fold0.keras")
+    assert model.count_params() == 12656
+    log = (tmp_path / "results" / "tiny" / "logs" / "train" / "joint4_epochs4.log").read_text()
+    assert "epoch 4/4 train loss" in log

@@ -6,3 +6,6 @@ datagen:
   runs: 3
   min_distance: 0.2
   max_distance: 0.35
+train:
+  epochs: [2, 4]
+  n_repeats: 1

@@ -1,6 +1,6 @@
 # Per-joint MLPs of Table 4, RepeatedKFold over an epoch sweep.
 backend: jax
-epochs: [10, 50]
+epochs: [50, 200]               # milestones; the paper profile sweeps 100-10000
 batch_size: 1                 # paper: 1
 learning_rate: 0.001          # Keras' Adam default
 n_splits: 4

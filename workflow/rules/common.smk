@@ -3,6 +3,7 @@ import sys
 from pathlib import Path
 
 from paperrepro.config import ConfigError, compose_from_snakemake, to_dict, walk_setup
+from paperrepro.robot.model import N_JOINTS
 
 try:
     CFG = compose_from_snakemake(config, config_dir=Path(workflow.basedir) / "config")
@@ -12,14 +13,13 @@ except ConfigError as exc:
     sys.exit(1)
 
 OUT = f"results/{CFG.exp}"
+EPOCHS = list(CFG.train.epochs)
+JOINTS = range(N_JOINTS)
 
 
-rule resolved_config:
-    output:
-        config=f"{OUT}/config.yaml",
-    params:
-        cfg=to_dict(CFG),
-    log:
-        f"{OUT}/logs/resolved_config.log",
-    script:
-        "../scripts/resolved_config.py"
+def previous_state(wildcards):
+    """train_joint: the state saved at the milestone before this one, none for the first."""
+    k = EPOCHS.index(int(wildcards.epochs))
+    if k == 0:
+        return []
+    return [f"{OUT}/models/joint{wildcards.joint}/epochs{EPOCHS[k - 1]}/state.npz"]

@@ -1,0 +1,215 @@
+"""One member-step of the stacked JAX trainer against plain Keras on TensorFlow, batch size 1.
+
+A member-step is one sample through one fold's Table-4 model: forward, backward and the
+Adam update. The stacked trainer (``paperrepro.learning.stacked``, JAX backend, XLA,
+one ``lax.scan`` over a whole epoch of ``STEPS`` steps per execution) is timed for several
+member counts K; its cost per member-step is the wall time divided by steps x K. The
+baseline is the paper's setup, ``model.fit(X, Y, batch_size=1)`` of one Table-4 model on
+the TensorFlow backend (Keras' default compile), timed in a child process because the
+backend is fixed per process. Both use the same thread count (default 1: on this 2-core
+machine two single-threaded jobs side by side beat one two-threaded job).
+
+From the same measurements it extrapolates the training cost of the paper profile (12
+joints x 4 folds x 240 repeats x 1881 steps x 10000 epochs: the milestones resume, so the
+sweep costs its last milestone) and of the default profile, in CPU-hours.
+
+Last stdout line: JSON with ``us_per_member_step`` (at the trainer's group size),
+``baseline_us_per_step``, ``ratio``, the per-K figures and the extrapolations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from paperrepro.learning.backend import configure
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_CYCLES, N_SPLITS, N_JOINTS = 2508, 4, 12
+STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fold
+MEMBERS = (1, 2, 4, 8, 16, 32)
+
+
+def synthetic(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Cycle-shaped data: X (n, 4) m, Y (n, 240) rad."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1.0, 1.0, (n, 4)).astype("float32")
+    t = np.linspace(0.0, 1.0, 240, dtype="float32")
+    Y = 0.3 * np.sin(2 * np.pi * t[None] + X[:, :1]) + 0.1 * X[:, 2:3] * np.cos(4 * np.pi * t)
+    return X, Y.astype("float32")
+
+
+def time_stacked(members: int, steps: int, epochs: int) -> dict:
+    """Seconds per member-step of a stacked model of ``members`` folds (after compiling)."""
+    from paperrepro.learning import stacked as st
+
+    X, Y = synthetic(PAPER_CYCLES)
+    rng = np.random.default_rng(members)
+    train_idx = np.stack([np.sort(rng.permutation(len(X))[:steps]) for _ in range(members)])
+    orders = np.stack(
+        [np.stack([rng.permutation(steps) for _ in range(members)]) for _ in range(epochs + 1)]
+    )
+    xs, ys = st.epoch_layout(X, Y, train_idx, orders)
+    model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
+    start = time.perf_counter()
+    st.fit_epochs(model, xs[:steps], ys[:steps], steps)  # compiles
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    losses = st.fit_epochs(model, xs[steps:], ys[steps:], steps, initial_epoch=1)
+    seconds = time.perf_counter() - start
+    assert np.all(np.isfinite(losses)) and np.all(losses[-1] < losses[0] * 1.5)
+    return {
+        "members": members,
+        "us_per_member_step": seconds / (epochs * steps * members) * 1e6,
+        "us_per_step": seconds / (epochs * steps) * 1e6,
+        "first_epoch_s": compile_s,
+    }
+
+
+def baseline_child(steps: int, threads: int) -> None:
+    """In this process: plain Keras (TensorFlow) ``fit(batch_size=1)`` of one model."""
+    configure("tensorflow", threads)
+    import keras
+
+    from paperrepro.learning.model import compile_table4, table4_model
+
+    X, Y = synthetic(steps, seed=1)
+    model = compile_table4(table4_model(0))
+    model.fit(X[:64], Y[:64], batch_size=1, epochs=1, verbose=0)  # traces the step
+    start = time.perf_counter()
+    model.fit(X, Y, batch_size=1, epochs=1, verbose=0)
+    seconds = time.perf_counter() - start
+    result = {
+        "backend": keras.backend.backend(),
+        "jit_compile": bool(model.jit_compile),
+        "us_per_step": seconds / steps * 1e6,
+    }
+    print(json.dumps(result))
+
+
+def run_baseline(steps: int, threads: int) -> dict:
+    run = subprocess.run(
+        [sys.executable, __file__, "--baseline-child", f"--steps={steps}", f"--threads={threads}"],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+    )
+    if run.returncode != 0:
+        raise SystemExit(f"baseline process failed: {run.stderr.strip().splitlines()[-1:]}")
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def cpu_hours(member_steps: float, us: float, threads: int) -> float:
+    """CPU-hours of ``member_steps`` at ``us`` wall microseconds each on ``threads`` cores."""
+    return member_steps * us * threads / 3.6e9
+
+
+def profile_cost(us_group: float, us_k4: float, baseline_us: float, threads: int) -> dict:
+    """Extrapolated training CPU-hours of the paper and default profiles (compile excluded)."""
+    from paperrepro.config import compose
+
+    out = {}
+    for name in ("paper", "default"):
+        cfg = compose(profile=name)
+        cycles = PAPER_CYCLES
+        dataset = REPO / "results" / cfg.exp / "dataset" / "cycles.npz"
+        if name != "paper" and dataset.is_file():
+            with np.load(dataset) as data:
+                cycles = len(data["X"])
+        used = cycles - cycles % cfg.train.n_splits
+        steps = used - used // cfg.train.n_splits
+        folds = cfg.train.n_splits * cfg.train.n_repeats
+        member_steps = N_JOINTS * folds * steps * max(cfg.train.epochs)
+        us = us_k4 if folds <= 4 else us_group  # one stack of <= 4 folds, else full groups
+        out[name] = {
+            "joints": N_JOINTS,
+            "folds_per_joint": folds,
+            "steps_per_epoch": steps,
+            "epochs": max(cfg.train.epochs),
+            "cycles": cycles,
+            "member_steps": member_steps,
+            "cpu_hours": round(cpu_hours(member_steps, us, threads), 3),
+            "baseline_cpu_hours": round(cpu_hours(member_steps, baseline_us, threads), 1),
+        }
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--members", default=",".join(map(str, MEMBERS)), help="K values")
+    parser.add_argument("--steps", type=int, default=STEPS, help="steps per epoch")
+    parser.add_argument("--epochs", type=int, default=3, help="timed epochs per K")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--baseline-child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.baseline_child:
+        baseline_child(args.steps, args.threads)
+        return
+
+    configure("jax", args.threads)
+    from paperrepro.learning.trainer import DEFAULT_MAX_MEMBERS
+
+    members = sorted({int(k) for k in args.members.split(",")} | {4, DEFAULT_MAX_MEMBERS})
+    by_k = {}
+    for k in members:
+        by_k[k] = time_stacked(k, args.steps, args.epochs)
+        row = by_k[k]
+        print(
+            f"stacked JAX, K={k:3d}: {row['us_per_member_step']:7.2f} us/member-step "
+            f"({row['us_per_step']:8.1f} us/step, first epoch {row['first_epoch_s']:.1f} s)"
+        )
+    best = min(by_k, key=lambda k: by_k[k]["us_per_member_step"])
+    baseline = run_baseline(args.steps, args.threads)
+    ours = by_k[DEFAULT_MAX_MEMBERS]["us_per_member_step"]
+    ratio = baseline["us_per_step"] / ours
+    cost = profile_cost(ours, by_k[4]["us_per_member_step"], baseline["us_per_step"], args.threads)
+    print(
+        f"plain Keras fit, {baseline['backend']} backend, batch 1: "
+        f"{baseline['us_per_step']:.1f} us/step (jit_compile={baseline['jit_compile']})"
+    )
+    print(
+        f"stacked at K={DEFAULT_MAX_MEMBERS} (the trainer's group size): {ours:.2f} "
+        f"us/member-step, {ratio:.0f}x faster; best K={best} "
+        f"({by_k[best]['us_per_member_step']:.2f} us), {args.threads} thread(s)"
+    )
+    for name, c in cost.items():
+        print(
+            f"{name} profile: {c['joints']} joints x {c['folds_per_joint']} folds x "
+            f"{c['steps_per_epoch']} steps x {c['epochs']} epochs = {c['member_steps']:.3g} "
+            f"member-steps: {c['cpu_hours']:.3g} CPU-h stacked, "
+            f"{c['baseline_cpu_hours']:.4g} CPU-h plain Keras"
+        )
+    result = {
+        "benchmark": "train_step",
+        "backend": "jax",
+        "members": DEFAULT_MAX_MEMBERS,
+        "steps": args.steps,
+        "threads": args.threads,
+        "us_per_member_step": round(ours, 3),
+        "baseline_backend": baseline["backend"],
+        "baseline_us_per_step": round(baseline["us_per_step"], 2),
+        "ratio": round(ratio, 1),
+        "best_members": best,
+        "us_per_member_step_by_members": {
+            str(k): round(v["us_per_member_step"], 3) for k, v in by_k.items()
+        },
+        "paper_cpu_hours": cost["paper"]["cpu_hours"],
+        "paper_baseline_cpu_hours": cost["paper"]["baseline_cpu_hours"],
+        "default_cpu_hours": cost["default"]["cpu_hours"],
+        "default_baseline_cpu_hours": cost["default"]["baseline_cpu_hours"],
+        "goal_us_per_member_step": 20.0,
+        "goal_ratio": 50.0,
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,82 @@
+"""Pick the Keras backend and size its thread pools, before Keras is imported.
+
+Keras 3 reads ``KERAS_BACKEND`` once, when ``keras`` is first imported, and the backends size
+their thread pools once, when their runtime starts; so :func:`configure` must run before the
+first ``import keras`` (or ``jax`` / ``tensorflow``) of the process. It sets, for ``threads``
+= N:
+
+- ``KERAS_BACKEND`` = ``jax`` or ``tensorflow``;
+- JAX / XLA:CPU: ``NPROC=N``, which the installed XLA (jaxlib 0.10) reads for the size of its
+  intra-op (``tf_XLAEigen``) thread pool, and, for N = 1, ``--xla_cpu_multi_thread_eigen=false``
+  in ``XLA_FLAGS`` (Eigen kernels on the calling thread). XLA rejects unknown ``--`` flags and
+  silently ignores bare words, so ``intra_op_parallelism_threads=N`` is not used: this XLA
+  does not read it;
+- TensorFlow: ``TF_NUM_INTRAOP_THREADS=N`` and ``TF_NUM_INTEROP_THREADS=N``, read when TF's
+  runtime starts (the same as ``tf.config.threading.set_*_parallelism_threads`` before any op);
+- ``OMP_NUM_THREADS=N`` for any OpenMP / oneDNN code underneath;
+- ``TF_CPP_MIN_LOG_LEVEL=2`` (unless already set): no TF C++ info or warning lines.
+
+Snakemake's ``threads:`` of a rule only reserves cores in its scheduler; it does not limit
+the thread pools of TensorFlow or XLA, which by default start one thread per core of the
+machine. A training rule therefore passes its ``{threads}`` to :func:`configure`, so that
+two jobs on two cores do not each start pools for all cores.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+BACKENDS = ("jax", "tensorflow")
+_EIGEN_SINGLE = "--xla_cpu_multi_thread_eigen=false"
+
+
+class BackendError(RuntimeError):
+    """The backend cannot be configured as asked (one-line message)."""
+
+
+def configure(backend: str, threads: int) -> None:
+    """Select the Keras ``backend`` and limit its thread pools to ``threads`` (>= 1).
+
+    Call before the first ``import keras``. If Keras is already imported with the same
+    backend this is a no-op (the thread pools of a started runtime cannot be resized); with
+    a different backend it raises :class:`BackendError`.
+    """
+    if backend not in BACKENDS:
+        raise BackendError(f"backend={backend!r}: expected one of {', '.join(BACKENDS)}")
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise BackendError(f"threads={threads!r}: expected an integer >= 1")
+    if "keras" in sys.modules:
+        current = current_backend()
+        if current != backend:
+            raise BackendError(
+                f"keras is already imported with backend {current!r}: cannot switch to "
+                f"{backend!r} in this process; call configure() before importing keras"
+            )
+        return
+    n = str(threads)
+    os.environ["KERAS_BACKEND"] = backend
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    os.environ["OMP_NUM_THREADS"] = n
+    os.environ["TF_NUM_INTRAOP_THREADS"] = n
+    os.environ["TF_NUM_INTEROP_THREADS"] = n
+    os.environ["NPROC"] = n
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if f != _EIGEN_SINGLE]
+    if threads == 1:
+        flags.append(_EIGEN_SINGLE)
+    if flags:
+        os.environ["XLA_FLAGS"] = " ".join(flags)
+    else:
+        os.environ.pop("XLA_FLAGS", None)
+
+
+def current_backend() -> str | None:
+    """The backend of the imported Keras, or None if Keras is not imported yet."""
+    if "keras" not in sys.modules:
+        return None
+    import keras
+
+    return keras.backend.backend()
+
+
+__all__ = ["BACKENDS", "BackendError", "configure", "current_backend"]

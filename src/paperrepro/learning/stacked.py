@@ -1,0 +1,392 @@
+"""K independent Table-4 MLPs trained as one Keras model, one sample per member per step.
+
+With batch size 1 the cost of training one small MLP is per-step overhead, so the folds of
+one joint are stacked: member k has its own weights W1[k] (4, 16), b1[k], W2[k] (16, 48),
+b2[k], W3[k] (48, 240), b3[k], and the stacked model maps x (batch, K, 4) (m) to
+(batch, K, 240) (rad) with batched ``keras.ops.einsum``; member k only ever sees column k.
+
+The members stay mathematically independent:
+
+- the loss of a step is the *sum* over members of each member's mean squared error over its
+  240 outputs (rad^2), so d loss / d theta_k is exactly member k's own MSE gradient;
+- Adam (Keras defaults, no clipping, no weight decay, no EMA) is elementwise, and its step
+  count is shared, so each member follows the same updates as if trained alone.
+
+``tests/learning/test_trainer.py`` checks this against K separate ``model.fit(batch_size=1,
+shuffle=False)`` runs. Each step feeds one sample to every member (``batch_size`` 1): an epoch
+is laid out as ``xs (steps, K, 4)``, ``ys (steps, K, 240)`` with member k's own permutation of
+its own training fold in column k, and served to ``fit`` by :class:`EpochBlocks` one epoch per
+execution (``steps_per_execution`` = steps per epoch, ``jit_compile=True``), so one compiled
+``lax.scan`` runs a whole epoch.
+
+Import this module only after :func:`paperrepro.learning.backend.configure`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import keras
+import numpy as np
+from keras import ops
+from keras.src.trainers.data_adapters.data_adapter import DataAdapter
+
+from paperrepro.learning.model import (
+    ACTIVATIONS,
+    INPUTS,
+    UNITS,
+    adam,
+    compile_table4,
+    table4_model,
+)
+
+WEIGHT_NAMES = ("W1", "b1", "W2", "b2", "W3", "b3")  # Table-4 order of model.get_weights()
+
+
+@keras.saving.register_keras_serializable(package="paperrepro")
+class StackedDense(keras.layers.Layer):
+    """``members`` independent Dense layers: (batch, K, n_in) -> (batch, K, units)."""
+
+    def __init__(self, members: int, units: int, activation=None, **kwargs):
+        super().__init__(**kwargs)
+        self.members = int(members)
+        self.units = int(units)
+        self.activation = keras.activations.get(activation)
+
+    def build(self, input_shape):
+        n_in = int(input_shape[-1])
+        self.kernel = self.add_weight(
+            name="kernel", shape=(self.members, n_in, self.units), initializer="zeros"
+        )
+        self.bias = self.add_weight(
+            name="bias", shape=(self.members, self.units), initializer="zeros"
+        )
+
+    def call(self, x):
+        y = ops.einsum("bki,kio->bko", x, self.kernel)
+        return self.activation(ops.add(y, self.bias))
+
+    def compute_output_shape(self, input_shape):
+        return (*input_shape[:-1], self.units)
+
+    def get_config(self):
+        return {
+            **super().get_config(),
+            "members": self.members,
+            "units": self.units,
+            "activation": keras.activations.serialize(self.activation),
+        }
+
+
+def member_mse_sum(y_true, y_pred):
+    """Per sample: the sum over members of each member's MSE over its outputs (rad^2).
+
+    The same expression as ``keras.losses.mean_squared_error`` per member, then summed.
+    """
+    y_pred = ops.convert_to_tensor(y_pred)
+    y_true = ops.cast(y_true, y_pred.dtype)
+    return ops.sum(ops.mean(ops.square(y_true - y_pred), axis=-1), axis=-1)
+
+
+class MemberMSE(keras.metrics.Metric):
+    """Running mean over the epoch's samples of each member's MSE: a (K,) result (rad^2)."""
+
+    def __init__(self, members: int, name: str = "member_mse", **kwargs):
+        super().__init__(name=name, **kwargs)
+        self.members = int(members)
+        self.total = self.add_variable(shape=(self.members,), initializer="zeros", name="total")
+        self.count = self.add_variable(shape=(), initializer="zeros", name="count")
+
+    def update_state(self, y_true, y_pred, sample_weight=None):
+        y_pred = ops.convert_to_tensor(y_pred)
+        y_true = ops.cast(y_true, y_pred.dtype)
+        per_sample = ops.mean(ops.square(y_true - y_pred), axis=-1)  # (batch, K)
+        self.total.assign_add(ops.sum(per_sample, axis=0))
+        self.count.assign_add(ops.cast(ops.shape(per_sample)[0], self.count.dtype))
+
+    def result(self):
+        return ops.divide_no_nan(self.total, self.count)
+
+    def reset_state(self):
+        self.total.assign(ops.zeros((self.members,), dtype=self.total.dtype))
+        self.count.assign(ops.zeros((), dtype=self.count.dtype))
+
+    def get_config(self):
+        return {**super().get_config(), "members": self.members}
+
+
+def stacked_model(members: int) -> keras.Model:
+    """An uncompiled stacked model of ``members`` Table-4 MLPs (all weights zero)."""
+    if members < 1:
+        raise ValueError(f"members={members}: expected at least 1")
+    x = inputs = keras.Input(shape=(members, INPUTS), name="SG")
+    for i, (units, activation) in enumerate(zip(UNITS, ACTIVATIONS, strict=True)):
+        x = StackedDense(members, units, activation, name=f"stacked{i + 1}")(x)
+    return keras.Model(inputs, x, name=f"stacked{members}")
+
+
+def members_of(model: keras.Model) -> int:
+    """The number of members K of a stacked model."""
+    return int(model.input_shape[1])
+
+
+def stacked_weights(model: keras.Model) -> dict[str, np.ndarray]:
+    """The stacked weights by name: W1 (K, 4, 16), b1 (K, 16), ..., b3 (K, 240)."""
+    return dict(zip(WEIGHT_NAMES, model.get_weights(), strict=True))
+
+
+def set_stacked_weights(model: keras.Model, weights: dict[str, np.ndarray]) -> None:
+    """Set the stacked weights from a dict as returned by :func:`stacked_weights`."""
+    model.set_weights([np.asarray(weights[name], dtype="float32") for name in WEIGHT_NAMES])
+
+
+def from_members(models: Sequence[keras.Model]) -> keras.Model:
+    """A stacked model whose member k has the weights of the Table-4 model ``models[k]``."""
+    per_member = [m.get_weights() for m in models]
+    model = stacked_model(len(models))
+    model.set_weights([np.stack(ws) for ws in zip(*per_member, strict=True)])
+    return model
+
+
+def initial_stacked(seeds: Sequence[int]) -> keras.Model:
+    """A stacked model whose member k is a fresh ``table4_model(seeds[k])``."""
+    return from_members([table4_model(s) for s in seeds])
+
+
+def member_weights(model: keras.Model, k: int) -> list[np.ndarray]:
+    """Member ``k``'s weights in Table-4 order (for ``table4_model(...).set_weights``)."""
+    return [w[k] for w in model.get_weights()]
+
+
+def compile_stacked(
+    model: keras.Model, learning_rate: float, steps_per_execution: int
+) -> keras.Model:
+    """Compile with Adam (Keras defaults), the member-summed MSE, per-member MSE logs.
+
+    ``jit_compile=True`` on both backends, ``steps_per_execution`` steps per compiled call.
+    """
+    model.compile(
+        optimizer=adam(learning_rate),
+        loss=member_mse_sum,
+        metrics=[MemberMSE(members_of(model))],
+        jit_compile=True,
+        steps_per_execution=int(steps_per_execution),
+    )
+    model.optimizer.build(model.trainable_variables)
+    return model
+
+
+# --------------------------------------------------------------------------- optimizer state
+
+
+def _slots(model: keras.Model) -> tuple[list, list]:
+    """Adam's first and second moments, in the order of ``model.trainable_variables``."""
+    opt = model.optimizer
+    if not opt.built:
+        opt.build(model.trainable_variables)
+    index = [opt._get_variable_index(v) for v in model.trainable_variables]
+    return [opt._momentums[i] for i in index], [opt._velocities[i] for i in index]
+
+
+def optimizer_state(model: keras.Model) -> dict[str, np.ndarray]:
+    """Adam's state: ``iterations`` and, per weight, ``m_W1``, ``v_W1``, ... (same shapes)."""
+    momentums, velocities = _slots(model)
+    state = {"iterations": np.asarray(int(model.optimizer.iterations.numpy()), dtype=np.int64)}
+    for name, m, v in zip(WEIGHT_NAMES, momentums, velocities, strict=True):
+        state[f"m_{name}"] = np.asarray(m.numpy())
+        state[f"v_{name}"] = np.asarray(v.numpy())
+    return state
+
+
+def set_optimizer_state(model: keras.Model, state: dict[str, np.ndarray]) -> None:
+    """Restore Adam's state written by :func:`optimizer_state`."""
+    momentums, velocities = _slots(model)
+    model.optimizer.iterations.assign(int(state["iterations"]))
+    for name, m, v in zip(WEIGHT_NAMES, momentums, velocities, strict=True):
+        m.assign(np.asarray(state[f"m_{name}"], dtype="float32"))
+        v.assign(np.asarray(state[f"v_{name}"], dtype="float32"))
+
+
+def extract_member(model: keras.Model, k: int, learning_rate: float = 0.001) -> keras.Sequential:
+    """Member ``k`` as a plain compiled Table-4 model with its trained weights and Adam state.
+
+    The result is what training that member alone would have left: ready for
+    ``keras.saving.save_model`` (``.keras``) and loadable without this module.
+    """
+    member = compile_table4(table4_model(0), learning_rate)
+    member.set_weights(member_weights(model, k))
+    member.optimizer.build(member.trainable_variables)
+    state = optimizer_state(model)
+    sliced = {key: value[k] for key, value in state.items() if key != "iterations"}
+    set_optimizer_state(member, {"iterations": state["iterations"], **sliced})
+    return member
+
+
+# --------------------------------------------------------------------------- data
+
+
+def epoch_layout(
+    X: np.ndarray, Y: np.ndarray, train_idx: np.ndarray, orders: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lay out epochs for the stacked model.
+
+    ``X`` (n, 4) m, ``Y`` (n, 240) rad; ``train_idx`` (K, n_train): member k's training rows;
+    ``orders`` (E, K, n_train): member k's permutation of its fold in each of E epochs.
+    Returns ``xs`` (E * n_train, K, 4) and ``ys`` (E * n_train, K, 240), float32: step
+    e * n_train + s feeds member k the row ``train_idx[k, orders[e, k, s]]``.
+    """
+    epochs, members, n_train = orders.shape
+    if train_idx.shape != (members, n_train):
+        raise ValueError(
+            f"train_idx has shape {train_idx.shape}: expected {(members, n_train)} from orders"
+        )
+    rows = np.take_along_axis(train_idx[None], orders, axis=2)  # (E, K, n_train)
+    rows = rows.transpose(0, 2, 1).reshape(epochs * n_train, members)
+    return X[rows].astype("float32"), Y[rows].astype("float32")
+
+
+class EpochBlocks(DataAdapter):
+    """Batches of one sample per member (batch size 1), a whole epoch per execution.
+
+    Keras' array adapter slices and re-stacks every one-sample batch in Python (about 15 us
+    a step); this adapter hands ``fit`` each execution's ``steps`` batches already stacked,
+    ``(steps, 1, K, 4)`` and ``(steps, 1, K, 240)``, which is what the array adapter would
+    build. The batches, their order and their size are unchanged. ``fit`` takes a
+    ``DataAdapter`` as its ``x`` as is; the base class is Keras-internal (``keras.src``), so
+    this depends on the pinned Keras (3.16). On TensorFlow it serves ``tf.data`` batches of 1.
+    """
+
+    def __init__(self, xs: np.ndarray, ys: np.ndarray, steps_per_execution: int):
+        if len(xs) != len(ys):
+            raise ValueError(f"xs has {len(xs)} steps and ys {len(ys)}: expected the same")
+        if len(xs) % steps_per_execution:
+            raise ValueError(
+                f"{len(xs)} steps: expected a multiple of steps_per_execution={steps_per_execution}"
+            )
+        self.xs = np.ascontiguousarray(xs, dtype="float32")
+        self.ys = np.ascontiguousarray(ys, dtype="float32")
+        self.steps_per_execution = int(steps_per_execution)
+
+    def _singles(self):
+        for i in range(len(self.xs)):
+            yield self.xs[i : i + 1], self.ys[i : i + 1]
+
+    def get_numpy_iterator(self):
+        return self._singles()
+
+    def get_jax_iterator(self, super_batch=None):
+        if not super_batch:
+            return self._singles()
+        if super_batch != self.steps_per_execution:
+            raise ValueError(
+                f"super_batch={super_batch}: expected steps_per_execution="
+                f"{self.steps_per_execution}"
+            )
+        return self._blocks()
+
+    def _blocks(self):
+        s = self.steps_per_execution
+        for start in range(0, len(self.xs), s):
+            yield self.xs[start : start + s, None], self.ys[start : start + s, None]
+
+    def get_tf_dataset(self):
+        import tensorflow as tf
+
+        return tf.data.Dataset.from_tensor_slices((self.xs, self.ys)).batch(1)
+
+    @property
+    def num_batches(self):
+        return len(self.xs)
+
+    @property
+    def batch_size(self):
+        return 1
+
+    @property
+    def has_partial_batch(self):
+        return False
+
+    @property
+    def partial_batch_size(self):
+        return None
+
+
+class _EpochLosses(keras.callbacks.Callback):
+    """Collects each epoch's per-member mean training loss and reports it."""
+
+    def __init__(self, on_epoch=None):
+        super().__init__()
+        self.losses: list[np.ndarray] = []
+        self.on_epoch = on_epoch
+
+    def on_epoch_end(self, epoch, logs=None):
+        loss = np.asarray(logs["member_mse"], dtype=np.float64).reshape(-1)
+        self.losses.append(loss)
+        if self.on_epoch is not None:
+            self.on_epoch(epoch + 1, loss)
+
+
+def fit_epochs(
+    model: keras.Model,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    steps_per_epoch: int,
+    initial_epoch: int = 0,
+    on_epoch=None,
+) -> np.ndarray:
+    """Train a compiled stacked model on consecutive epochs laid out by :func:`epoch_layout`.
+
+    ``xs`` (E * steps_per_epoch, K, 4) and ``ys`` (E * steps_per_epoch, K, 240) hold E epochs;
+    they run as Keras epochs ``initial_epoch + 1 .. initial_epoch + E``, batch size 1, no
+    shuffling. ``on_epoch(epoch, losses)`` is called after each with the epoch number and
+    the (K,) mean training losses (rad^2). Returns those losses, (E, K).
+    """
+    epochs = len(xs) // steps_per_epoch
+    if epochs * steps_per_epoch != len(xs) or epochs < 1:
+        raise ValueError(
+            f"{len(xs)} steps: expected a positive multiple of steps_per_epoch={steps_per_epoch}"
+        )
+    if model.steps_per_execution != steps_per_epoch:
+        raise ValueError(
+            f"model compiled with steps_per_execution={model.steps_per_execution}: "
+            f"expected steps_per_epoch={steps_per_epoch}"
+        )
+    record = _EpochLosses(on_epoch)
+    model.fit(
+        EpochBlocks(xs, ys, steps_per_epoch),
+        epochs=initial_epoch + epochs,
+        initial_epoch=initial_epoch,
+        steps_per_epoch=steps_per_epoch,
+        shuffle=False,
+        verbose=0,
+        callbacks=[record],
+    )
+    return np.stack(record.losses)
+
+
+def predict_members(model: keras.Model, xs: np.ndarray) -> np.ndarray:
+    """Outputs (n, K, 240) rad of every member for inputs ``xs`` (n, K, 4) m, in one call."""
+    return np.asarray(ops.convert_to_numpy(model(np.asarray(xs, dtype="float32"))))
+
+
+__all__ = [
+    "WEIGHT_NAMES",
+    "EpochBlocks",
+    "MemberMSE",
+    "StackedDense",
+    "compile_stacked",
+    "epoch_layout",
+    "extract_member",
+    "fit_epochs",
+    "from_members",
+    "initial_stacked",
+    "member_mse_sum",
+    "member_weights",
+    "members_of",
+    "optimizer_state",
+    "predict_members",
+    "set_optimizer_state",
+    "set_stacked_weights",
+    "stacked_model",
+    "stacked_weights",
+]

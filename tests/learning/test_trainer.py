@@ -1,0 +1,350 @@
+"""The stacked trainer: equal to separate Keras fits, resumable, kill-safe, loadable outputs."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from paperrepro.learning.backend import configure, current_backend
+
+if current_backend() is None:  # subprocesses below import this module after their own choice
+    configure("jax", 1)  # before keras is imported anywhere in this process
+
+import keras
+import numpy as np
+
+from paperrepro.config import TrainConfig
+from paperrepro.io import save_npz
+from paperrepro.learning import stacked as st
+from paperrepro.learning.cycles import DatasetError
+from paperrepro.learning.model import compile_table4, table4_model
+from paperrepro.learning.trainer import (
+    TrainingError,
+    fold_indices,
+    load_joint,
+    member_seed,
+    order_generator,
+    train_joint,
+)
+
+JOINT = 5
+N_CYCLES = 26  # not a multiple of 4: the last 2 are trimmed, 18 train / 6 test per fold
+
+
+def small_config(**changes) -> TrainConfig:
+    base = TrainConfig(
+        backend="jax",
+        epochs=(2, 4),
+        batch_size=1,
+        learning_rate=0.001,
+        n_splits=4,
+        n_repeats=1,
+        random_state=1,
+        seed=0,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def small_dataset(n: int = N_CYCLES) -> tuple[np.ndarray, np.ndarray]:
+    """Cycle-like data: X (n, 4) m, Y (n, 240, 12) rad, smooth in X."""
+    rng = np.random.default_rng(42)
+    X = rng.uniform(-0.5, 0.5, (n, 4))
+    t = np.linspace(0.0, 1.0, 240)
+    phase = 2 * np.pi * t[None, :, None] * (1 + np.arange(12))[None, None, :] / 6
+    Y = 0.3 * np.sin(phase + X[:, :1, None]) + 0.1 * X[:, 2:3, None] * np.cos(phase)
+    return X, Y
+
+
+def run_python(code: str, env_backend: str | None = None, timeout: float = 300):
+    env = dict(os.environ)
+    if env_backend:
+        env["KERAS_BACKEND"] = env_backend
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
+
+
+def last_json(stdout: str):
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def read_state(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def assert_same_state(a: Path, b: Path) -> None:
+    sa, sb = read_state(a / "state.npz"), read_state(b / "state.npz")
+    assert sorted(sa) == sorted(sb)
+    for key in sa:
+        assert np.array_equal(sa[key], sb[key]), key
+    assert (a / "loss.csv").read_text() == (b / "loss.csv").read_text()
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    assert ma["folds"] == mb["folds"]
+
+
+def separate_fits(
+    X, Y_joint, cfg: TrainConfig, epochs: int, jit_compile: bool | str = "auto"
+) -> list[keras.Model]:
+    """Each fold trained alone by plain ``model.fit(batch_size=1, shuffle=False)``.
+
+    Same initial weights (``table4_model(member_seed(...))``) and the same per-epoch orders
+    (``order_generator(...)``) as the trainer documents for that fold.
+    """
+    used = len(X) - len(X) % cfg.n_splits
+    train_idx, _ = fold_indices(used, cfg)
+    models = []
+    for f, rows in enumerate(train_idx):
+        model = table4_model(member_seed(cfg.seed, JOINT, f))
+        compile_table4(model, cfg.learning_rate, jit_compile=jit_compile)
+        rng = order_generator(cfg.seed, JOINT, f)
+        for _ in range(epochs):
+            order = rows[rng.permutation(len(rows))]
+            model.fit(X[order], Y_joint[order], batch_size=1, shuffle=False, epochs=1, verbose=0)
+        models.append(model)
+    return models
+
+
+@pytest.fixture(scope="module")
+def data() -> tuple[np.ndarray, np.ndarray]:
+    X, Y = small_dataset()
+    return X, Y[:, :, JOINT]
+
+
+@pytest.fixture(scope="module")
+def four_epochs(tmp_path_factory, data) -> Path:
+    """An uninterrupted 4-epoch run of the small config."""
+    out = tmp_path_factory.mktemp("uninterrupted") / "epochs4"
+    train_joint(*data, JOINT, small_config(), 4, None, out, log=lambda line: None)
+    return out
+
+
+def test_outputs_and_metrics(four_epochs: Path) -> None:
+    names = sorted(p.name for p in four_epochs.iterdir())
+    assert names == [*(f"fold{f}.keras" for f in range(4)), "loss.csv", "metrics.json", "state.npz"]
+    metrics = json.loads((four_epochs / "metrics.json").read_text())
+    assert metrics["samples"] == N_CYCLES and metrics["samples_trimmed"] == 2
+    assert (metrics["train_samples"], metrics["test_samples"]) == (18, 6)
+    assert metrics["epochs"] == 4 and metrics["backend"] == "jax"
+    assert len(metrics["folds"]) == 4
+    for fold in metrics["folds"]:
+        assert fold["test_rmse_rad"] == pytest.approx(np.sqrt(fold["test_mse_rad2"]))
+        assert fold["train_rmse_rad"] == pytest.approx(np.sqrt(fold["train_mse_rad2"]))
+    test_mse = [fold["test_mse_rad2"] for fold in metrics["folds"]]
+    assert metrics["test_mse_rad2"]["mean"] == pytest.approx(np.mean(test_mse))
+    assert metrics["test_mse_rad2"]["std"] == pytest.approx(np.std(test_mse))
+    assert metrics["steps_per_second"] > 0
+    lines = (four_epochs / "loss.csv").read_text().splitlines()
+    assert lines[0] == "epoch,mean,fold0,fold1,fold2,fold3" and len(lines) == 5
+    losses = np.array([[float(v) for v in line.split(",")[2:]] for line in lines[1:]])
+    assert np.all(losses[-1] < losses[0])  # every fold learns
+
+
+def test_stacked_training_equals_separate_fits_bitwise_on_jax(tmp_path: Path, data) -> None:
+    # 8 folds in stacked models of at most 3 members (groups of 3, 2, 3): every member must
+    # end with exactly the weights and Adam state of its own plain Keras fit.
+    cfg = small_config(n_repeats=2)
+    train_joint(*data, JOINT, cfg, 3, None, tmp_path, log=lambda line: None, max_members=3)
+    for f, alone in enumerate(separate_fits(*data, cfg, 3)):
+        stacked = keras.saving.load_model(tmp_path / f"fold{f}.keras")
+        for got, want in zip(stacked.get_weights(), alone.get_weights(), strict=True):
+            assert np.array_equal(got, want), f"fold {f}: max diff {np.abs(got - want).max()}"
+        assert int(stacked.optimizer.iterations.numpy()) == int(alone.optimizer.iterations.numpy())
+        for got, want in zip(stacked.optimizer.variables, alone.optimizer.variables, strict=True):
+            assert np.array_equal(got.numpy(), want.numpy()), f"fold {f}: {got.path}"
+
+
+def test_stacked_training_equals_separate_fits_on_tensorflow(tmp_path: Path) -> None:
+    code = f"""
+        import json, sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from paperrepro.learning.backend import configure
+        configure("tensorflow", 1)
+        import keras, numpy as np
+        import test_trainer as t
+        X, Y = t.small_dataset()
+        Yj = Y[:, :, t.JOINT]
+        cfg = t.small_config(backend="tensorflow")
+        t.train_joint(X, Yj, t.JOINT, cfg, 3, None, {str(tmp_path)!r}, log=lambda line: None)
+        stacked = [keras.saving.load_model({str(tmp_path)!r} + f"/fold{{f}}.keras").get_weights()
+                   for f in range(4)]
+        result = {{"backend": keras.backend.backend()}}
+        for jit in ("auto", True):  # Keras' default compile (no XLA on TF here), and XLA
+            diffs = []
+            for got, alone in zip(stacked, t.separate_fits(X, Yj, cfg, 3, jit_compile=jit)):
+                diffs.append(max(float(np.abs(a - b).max())
+                                 for a, b in zip(got, alone.get_weights())))
+            result[str(jit)] = diffs
+        print(json.dumps(result))
+    """
+    run = run_python(code)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = last_json(run.stdout)
+    assert result["backend"] == "tensorflow"
+    assert len(result["auto"]) == len(result["True"]) == 4
+    assert max(result["auto"]) <= 1e-6, result  # default TF kernels sum in another order
+    assert max(result["True"]) == 0.0, result  # the same XLA compilation: bit-identical
+
+
+def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path) -> None:
+    cfg = small_config()
+    lines: list[str] = []
+    first, second = tmp_path / "epochs2", tmp_path / "epochs4"
+    train_joint(*data, JOINT, cfg, 2, None, first, log=lines.append)
+    metrics = train_joint(*data, JOINT, cfg, 4, first / "state.npz", second, log=lines.append)
+    assert metrics["epochs_resumed_from"] == 2 and metrics["epochs_trained"] == 2
+    assert any("epoch 3/4" in line for line in lines) and not any("epoch 5" in s for s in lines)
+    assert_same_state(second, four_epochs)
+
+
+def test_is_deterministic_and_seeded(tmp_path: Path, data, four_epochs: Path) -> None:
+    again, other = tmp_path / "again", tmp_path / "other"
+    train_joint(*data, JOINT, small_config(), 4, None, again, log=lambda line: None)
+    assert_same_state(again, four_epochs)
+    train_joint(*data, JOINT, small_config(seed=1), 4, None, other, log=lambda line: None)
+    a, b = read_state(other / "state.npz"), read_state(four_epochs / "state.npz")
+    assert not np.array_equal(a["W3"], b["W3"])
+
+
+KILLABLE = """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from paperrepro.learning.backend import configure
+    configure("jax", 1)
+    import test_trainer as t
+    X, Y = t.small_dataset()
+
+    def log(line):
+        print(line, flush=True)
+        if {stall} and "epoch 1/" in line:
+            time.sleep(600)  # stalls inside fit, mid-training, until killed
+
+    t.train_joint(X, Y[:, :, t.JOINT], t.JOINT, t.small_config(), 4, None, {out!r}, log=log)
+    print("finished", flush=True)
+"""
+
+
+def test_killed_job_leaves_no_outputs_and_rerun_matches(tmp_path: Path, four_epochs: Path) -> None:
+    out = tmp_path / "epochs4"
+    tests = str(Path(__file__).parent)
+    code = textwrap.dedent(KILLABLE.format(tests=tests, stall=True, out=str(out)))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+    try:
+        seen: list[str] = []
+        deadline = time.monotonic() + 240
+        while not any("epoch 1/4" in line for line in seen):
+            assert time.monotonic() < deadline and proc.poll() is None, seen
+            with contextlib.suppress(queue.Empty):
+                seen.append(lines.get(timeout=1))
+        os.kill(proc.pid, signal.SIGKILL)  # the job is inside fit, after its first epoch
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+    assert proc.returncode == -signal.SIGKILL
+    leftovers = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    finals = {"metrics.json", "loss.csv", "state.npz", *(f"fold{f}.keras" for f in range(4))}
+    assert not finals & set(leftovers), leftovers
+
+    rerun = run_python(KILLABLE.format(tests=tests, stall=False, out=str(out)))
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert "finished" in rerun.stdout
+    assert sorted(p.name for p in out.iterdir()) == sorted(finals)  # no temporary files left
+    assert_same_state(out, four_epochs)
+
+
+@pytest.mark.parametrize("backend", ["jax", "tensorflow"])
+def test_saved_folds_load_in_a_fresh_process(tmp_path: Path, four_epochs: Path, backend) -> None:
+    X, _ = small_dataset()
+    x = X.astype("float32")
+    np.save(tmp_path / "x.npy", x)
+    code = f"""
+        import json, os
+        import keras, numpy as np
+        x = np.load({str(tmp_path / "x.npy")!r})
+        out, iterations = {{}}, []
+        for f in range(4):
+            model = keras.saving.load_model({str(four_epochs)!r} + f"/fold{{f}}.keras")
+            out[f"fold{{f}}"] = model.predict(x, verbose=0)
+            iterations.append(int(model.optimizer.iterations.numpy()))
+        np.savez({str(tmp_path / "pred.npz")!r}, **out)
+        print(json.dumps({{"backend": keras.backend.backend(), "iterations": iterations}}))
+    """
+    run = run_python(code, env_backend=backend)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "Skipping variable loading" not in run.stderr
+    result = last_json(run.stdout)
+    assert result == {"backend": backend, "iterations": [4 * 18] * 4}
+
+    state = read_state(four_epochs / "state.npz")
+    stacked = st.stacked_model(4)
+    st.set_stacked_weights(stacked, state)
+    want = st.predict_members(stacked, np.repeat(x[:, None], 4, axis=1))
+    with np.load(tmp_path / "pred.npz") as pred:
+        for f in range(4):
+            np.testing.assert_allclose(pred[f"fold{f}"], want[:, f], rtol=0, atol=1e-6)
+
+
+def test_missing_or_corrupt_dataset_is_a_one_line_error(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError) as missing:
+        load_joint(tmp_path / "cycles.npz", JOINT)
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip archive")
+    with pytest.raises(DatasetError) as corrupt:
+        load_joint(bad, JOINT)
+    wrong = tmp_path / "wrong.npz"
+    save_npz(wrong, X=np.zeros((4, 3)), Y=np.zeros((4, 240, 12)))
+    with pytest.raises(DatasetError) as shape:
+        load_joint(wrong, JOINT)
+    for info, name in ((missing, "cycles.npz"), (corrupt, "bad.npz"), (shape, "wrong.npz")):
+        assert "\n" not in str(info.value) and name in str(info.value)
+
+
+def test_bad_arrays_are_a_one_line_error(tmp_path: Path, data) -> None:
+    X, Y = data
+    with pytest.raises(DatasetError) as info:
+        train_joint(X, Y[:, :100], JOINT, small_config(), 2, None, tmp_path)
+    assert "\n" not in str(info.value) and "(n, 240)" in str(info.value)
+
+
+def test_missing_corrupt_or_foreign_state_is_a_one_line_error(
+    tmp_path: Path, data, four_epochs: Path
+) -> None:
+    cfg = small_config()
+    missing = tmp_path / "none" / "state.npz"
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(b"\x00" * 100)
+    cases = [
+        (missing, cfg, 6, "no such training state"),
+        (corrupt, cfg, 6, "not a readable training state"),
+        (four_epochs / "state.npz", dataclasses.replace(cfg, seed=9), 6, "seed="),
+        (four_epochs / "state.npz", cfg, 4, "expected fewer than the milestone 4"),
+    ]
+    for path, config, milestone, text in cases:
+        with pytest.raises(TrainingError) as info:
+            train_joint(*data, JOINT, config, milestone, path, tmp_path / "out")
+        message = str(info.value)
+        assert "\n" not in message and str(path) in message and text in message
+    assert not (tmp_path / "out" / "metrics.json").exists()
