@@ -1,7 +1,7 @@
 # The PyBullet world used by data generation and by the evaluations.
 physics_hz: 240.0
 gravity: 9.81
-solver_iterations: 25           # PyBullet: 50; 25 tracks the planned ZMP as well, 30% faster
+solver_iterations: 25           # PyBullet: 50; 25 tracks the planned ZMP as well (docs)
 actuator: position            # position: PyBullet position control; pd_torque: explicit PD
 position_gain: 0.5
 velocity_gain: 1.0
