@@ -30,9 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from paperrepro.learning.backend import configure
+from paperrepro.learning.cycles import PAPER_CYCLES
+from paperrepro.robot.model import N_JOINTS
 
 REPO = Path(__file__).resolve().parents[1]
-PAPER_CYCLES, N_SPLITS, N_JOINTS = 2508, 4, 12
+N_SPLITS = 4  # the paper's RepeatedKFold
 STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fold
 MEMBERS = (1, 2, 4, 8, 16, 32)
 

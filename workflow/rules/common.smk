@@ -3,7 +3,7 @@ import sys
 from pathlib import Path
 
 from paperrepro.config import ConfigError, compose_from_snakemake, to_dict, walk_setup
-from paperrepro.robot.model import N_JOINTS
+from paperrepro.robot.model import N_JOINTS, N_LEGS
 
 try:
     CFG = compose_from_snakemake(config, config_dir=Path(workflow.basedir) / "config")

@@ -41,6 +41,7 @@ rule fig3:
         figure=report(f"{OUT}/figures/fig3.png", category="Dataset", caption="../report/fig3.rst"),
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
+        samples_per_cycle=N_LEGS * CFG.planner.gait.samples_per_iteration,  # a step per leg
         dpi=CFG.report.dpi,
     log:
         f"{OUT}/logs/fig3.log",

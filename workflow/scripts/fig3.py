@@ -17,6 +17,7 @@ targets = run["targets"].reshape(-1, run["targets"].shape[-1])[:steps]
 fig3_joint_trajectories(
     targets,
     snakemake.params.control_rate_hz,
+    snakemake.params.samples_per_cycle,
     run["start"],
     run["goal"],
     snakemake.output.figure,

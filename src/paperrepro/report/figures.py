@@ -26,7 +26,13 @@ def save_figure(fig, path: str | os.PathLike[str], dpi: int) -> None:
 
 
 def fig3_joint_trajectories(
-    targets: np.ndarray, control_rate_hz: float, start, goal, path, dpi: int = 150
+    targets: np.ndarray,
+    control_rate_hz: float,
+    samples_per_cycle: int,
+    start,
+    goal,
+    path,
+    dpi: int = 150,
 ) -> None:
     """Figure 3: the joint targets ``(n, 12)`` (rad) of one dataset walk against time (s).
 
@@ -36,7 +42,7 @@ def fig3_joint_trajectories(
     targets = np.asarray(targets)
     t = np.arange(1, len(targets) + 1) / control_rate_hz
     fig, axes = plt.subplots(N_LEGS, 1, figsize=(8, 9), sharex=True)
-    cycle = 4 * 60 / control_rate_hz
+    cycle = samples_per_cycle / control_rate_hz  # s
     for leg, ax in enumerate(axes):
         for k, kind in enumerate(JOINT_KINDS):
             ax.plot(t, targets[:, JOINTS_PER_LEG * leg + k], label=f"j{k + 1} ({kind})")
