@@ -10,6 +10,8 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/robot.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
+include: "workflow/rules/walk.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:
@@ -20,3 +22,8 @@ rule all:
         dataset=rules.clean_dataset.output.cycles,
         fig3=rules.fig3.output.figure,
         fig6=rules.fig6.output.figure,
+        tables=rules.tables.output,
+        figures=rules.fig7_fig8.output,
+        fig9=rules.fig9.output.figure,
+        gif=rules.gif.output.gif,
+        report=rules.report.output.report,

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -36,3 +39,31 @@ def bullet():
     client = pybullet.connect(pybullet.DIRECT)
     yield pybullet, client
     pybullet.disconnect(client)
+
+
+SNAKEMAKE = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or "snakemake"
+
+
+def run_snakemake(workdir: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """The real ``snakemake`` command on this repository's Snakefile, in ``workdir``."""
+    return subprocess.run(
+        [SNAKEMAKE, "-s", str(REPO / "Snakefile"), "-d", str(workdir), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="session")
+def snakemake_cli():
+    """:func:`run_snakemake`, for tests that drive the workflow themselves."""
+    return run_snakemake
+
+
+@pytest.fixture(scope="session")
+def tiny_results(tmp_path_factory) -> Path:
+    """``snakemake -c2 all`` on the tiny profile, once per session: ``results/tiny``."""
+    workdir = tmp_path_factory.mktemp("tiny")
+    run = run_snakemake(workdir, "-c2", "all", "--config", "profile=tiny")
+    assert run.returncode == 0, run.stderr[-4000:]
+    return workdir / "results" / "tiny"

@@ -12,20 +12,13 @@ import yaml
 
 from paperrepro.config import compose, to_dict
 
-REPO = Path(__file__).resolve().parents[1]
-SNAKEMAKE = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or "snakemake"
+
+@pytest.fixture
+def snakemake(snakemake_cli):
+    return snakemake_cli
 
 
-def snakemake(workdir: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [SNAKEMAKE, "-s", str(REPO / "Snakefile"), "-d", str(workdir), *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-
-
-def test_dry_run_lists_the_robot_rule(tmp_path: Path) -> None:
+def test_dry_run_lists_the_robot_rule(snakemake, tmp_path: Path) -> None:
     run = snakemake(tmp_path, "-n", "all")
     assert run.returncode == 0, run.stderr
     out = run.stdout + run.stderr
@@ -33,7 +26,7 @@ def test_dry_run_lists_the_robot_rule(tmp_path: Path) -> None:
     assert not (tmp_path / "results").exists()
 
 
-def test_dry_run_of_the_paper_profile(tmp_path: Path) -> None:
+def test_dry_run_of_the_paper_profile(snakemake, tmp_path: Path) -> None:
     run = snakemake(tmp_path, "-n", "all", "--config", "profile=paper")
     assert run.returncode == 0, run.stderr
     assert "results/paper/robot/robot.urdf" in run.stdout + run.stderr
@@ -57,7 +50,9 @@ def test_dry_run_of_the_paper_profile(tmp_path: Path) -> None:
         ),
     ],
 )
-def test_bad_config_stops_before_any_job_with_one_line(tmp_path, config, expected) -> None:
+def test_bad_config_stops_before_any_job_with_one_line(
+    snakemake, tmp_path, config, expected
+) -> None:
     run = snakemake(tmp_path, "-c1", "all", "--config", *config)
     assert run.returncode != 0
     lines = [line for line in run.stderr.splitlines() if line.strip()]
@@ -66,7 +61,7 @@ def test_bad_config_stops_before_any_job_with_one_line(tmp_path, config, expecte
     assert not (tmp_path / "results").exists()
 
 
-def test_run_writes_resolved_config_and_urdf(tmp_path: Path, bullet) -> None:
+def test_run_writes_resolved_config_and_urdf(snakemake, tmp_path: Path, bullet) -> None:
     overrides = "overrides=robot.mounting=printed datagen.runs=7 train.epochs=[3,9]"
     targets = ["results/default/config.yaml", "results/default/robot/robot.urdf"]
     run = snakemake(tmp_path, "-c1", "--config", overrides, "--", *targets)
@@ -83,7 +78,7 @@ def test_run_writes_resolved_config_and_urdf(tmp_path: Path, bullet) -> None:
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
 
 
-def test_tiny_profile_makes_the_dataset_and_figure_3(tmp_path: Path) -> None:
+def test_tiny_profile_makes_the_dataset_and_figure_3(snakemake, tmp_path: Path) -> None:
     run = snakemake(
         tmp_path, "-c2", "--config", "profile=tiny", "--",
         "results/tiny/dataset/cycles.npz", "results/tiny/figures/fig3.png",
@@ -122,7 +117,7 @@ def test_paperrepro_command_checks_overrides_then_runs_snakemake(tmp_path: Path)
     assert "results/tiny/runs/1.npz" in dry.stdout and "results/tiny/runs/2.npz" not in dry.stdout
 
 
-def test_tiny_profile_trains_one_joint_through_both_milestones(tmp_path: Path) -> None:
+def test_tiny_profile_trains_one_joint_through_both_milestones(snakemake, tmp_path: Path) -> None:
     import json
 
     import keras  # the models are plain Keras files

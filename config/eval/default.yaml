@@ -7,3 +7,14 @@ time_limit: 250.0             # simulated s
 fall_angle: 0.6               # rad of |roll| or |pitch|
 fall_height: 0.05             # m of body height
 seed: 0
+# Trials differ by seeded perturbations; trial t gets the same ones for CM and PM.
+jitter_xy: 0.005              # m, sd of the start's offset per axis
+jitter_joints: 0.01           # rad, sd of the initial joint angles' offsets
+target_noise: 0.002           # rad, sd of the noise on every commanded joint target
+# The learned policy (PM).
+epochs: 5000                  # Table 5's PM milestone (the paper's best); the nearest of train.epochs
+fold_rule: fixed              # fixed: fold `fold` for every joint; best: each joint's lowest RMSE
+fold: 0
+# Beyond the paper: seeded start/goal pairs that no training run used.
+heldout_pairs: 20
+heldout_seed: 1               # a stream other than datagen.seed

@@ -9,3 +9,11 @@ datagen:
 train:
   epochs: [2, 4]
   n_repeats: 1
+eval:
+  trials: 2
+  heldout_pairs: 2
+  time_limit: 20.0            # simulated s: five cycles
+report:
+  dpi: 60
+  gif_width: 160
+  gif_height: 120

@@ -18,7 +18,7 @@ import math
 import os
 import typing
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -36,9 +36,11 @@ class ConfigError(ValueError):
 # --------------------------------------------------------------------------- field helpers
 
 
-def span(lo: float, hi: float, *, length: int | None = None, doc: str = "") -> Any:
+def span(
+    lo: float, hi: float, *, length: int | None = None, doc: str = "", default: Any = MISSING
+) -> Any:
     """A field whose value (or each element, for tuples) lies in the closed range [lo, hi]."""
-    return field(metadata={"range": (lo, hi), "length": length, "doc": doc})
+    return field(default=default, metadata={"range": (lo, hi), "length": length, "doc": doc})
 
 
 def choice(*allowed: str, doc: str = "") -> Any:
@@ -171,17 +173,35 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
-class EvalConfig:
-    """Walking evaluations of the planner (CM) and the learned policy (PM)."""
+class WalkLimits:
+    """The part of ``eval`` every walk obeys: the evaluation walk and Algorithm 1's stop rules.
+
+    The other ``eval`` keys (trials, perturbations, models, held-out pairs) concern the
+    evaluations alone, so the dataset's walks do not depend on them.
+    """
 
     start: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="start (x, y) (m)")
     goal: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="goal (x, y) (m)")
-    trials: int = span(1, 1000, doc="walks per method and epoch milestone")
     stop_distance: float = span(0.0, 10.0, doc="reached when |G - S| is below this (m)")
     time_limit: float = span(1.0, 100000.0, doc="simulated seconds before giving up")
     fall_angle: float = span(0.05, 3.1, doc="|roll| or |pitch| that counts as a fall (rad)")
     fall_height: float = span(0.0, 1.0, doc="body height below which the robot fell (m)")
+
+
+@dataclass(frozen=True)
+class EvalConfig(WalkLimits):
+    """Walking evaluations of the planner (CM) and the learned policy (PM)."""
+
+    trials: int = span(1, 1000, doc="walks per method and epoch milestone")
     seed: int = span(0, 2**31 - 1, doc="seed of the trial perturbations")
+    jitter_xy: float = span(0.0, 0.1, doc="sd of the start's offset per axis (m)")
+    jitter_joints: float = span(0.0, 0.2, doc="sd of the initial joint angles' offsets (rad)")
+    target_noise: float = span(0.0, 0.2, doc="sd of the noise on every joint target (rad)")
+    epochs: int = span(1, 100000, doc="PM milestone of Table 5 and the held-out set (nearest)")
+    fold_rule: str = choice("fixed", "best", doc="fixed: fold eval.fold; best: lowest RMSE")
+    fold: int = span(0, 100000, doc="the fold serving every joint under fold_rule=fixed")
+    heldout_pairs: int = span(0, 10000, doc="held-out start/goal pairs walked by CM and PM")
+    heldout_seed: int = span(0, 2**31 - 1, doc="their stream; must differ from datagen.seed")
 
 
 @dataclass(frozen=True)
@@ -190,6 +210,9 @@ class ReportConfig:
 
     dpi: int = span(50, 600, doc="figure resolution")
     relative_tolerance: float = span(0.0, 10.0, doc="|ours - paper| / |paper| for a match")
+    gif_fps: int = span(1, 60, doc="frames per second of the PM walk's animation")
+    gif_width: int = span(64, 1920, doc="its width (px)")
+    gif_height: int = span(48, 1080, doc="its height (px)")
 
 
 @dataclass(frozen=True)
@@ -223,7 +246,7 @@ class WalkSetup:
     robot: RobotConfig
     planner: PlannerConfig
     sim: SimConfig
-    eval: EvalConfig
+    eval: WalkLimits
 
     def __post_init__(self) -> None:
         _check_walk(self)
@@ -231,7 +254,35 @@ class WalkSetup:
 
 def walk_setup(cfg: Config) -> WalkSetup:
     """The walking part of ``cfg``."""
-    return WalkSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval)
+    limits = {f.name: getattr(cfg.eval, f.name) for f in dataclasses.fields(WalkLimits)}
+    return WalkSetup(cfg.robot, cfg.planner, cfg.sim, WalkLimits(**limits))
+
+
+@dataclass(frozen=True)
+class EvalSetup:
+    """The part of the config the evaluation walks depend on (:class:`Config` has the same
+    attributes): the walking part, the whole ``eval`` group, and ``datagen``, whose runs the
+    held-out pairs must avoid."""
+
+    robot: RobotConfig
+    planner: PlannerConfig
+    sim: SimConfig
+    eval: EvalConfig
+    datagen: DatagenConfig
+
+    def __post_init__(self) -> None:
+        _check_walk(self)
+        _check_heldout(self)
+
+
+def eval_setup(cfg: Config) -> EvalSetup:
+    """The evaluation part of ``cfg``."""
+    return EvalSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval, cfg.datagen)
+
+
+def nearest_milestone(milestones: Sequence[int], epochs: int) -> int:
+    """The milestone of ``train.epochs`` closest to ``epochs`` (the larger on a tie)."""
+    return min(milestones, key=lambda m: (abs(m - epochs), -m))
 
 
 def _check_walk(cfg: Config | WalkSetup) -> None:
@@ -253,6 +304,14 @@ def _check_walk(cfg: Config | WalkSetup) -> None:
         raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")
 
 
+def _check_heldout(cfg: Config | EvalSetup) -> None:
+    if cfg.eval.heldout_pairs and cfg.eval.heldout_seed == cfg.datagen.seed:
+        raise ConfigError(
+            f"eval.heldout_seed={cfg.eval.heldout_seed}: expected a seed other than "
+            f"datagen.seed={cfg.datagen.seed}, or the held-out pairs would be training runs"
+        )
+
+
 def _check_relations(cfg: Config) -> None:
     """Checks that span more than one field."""
     _check_walk(cfg)
@@ -264,6 +323,13 @@ def _check_relations(cfg: Config) -> None:
     epochs = cfg.train.epochs
     if not epochs or any(b <= a for a, b in itertools.pairwise(epochs)):
         raise ConfigError(f"train.epochs={list(epochs)}: expected a non-empty increasing list")
+    _check_heldout(cfg)
+    folds = cfg.train.n_splits * cfg.train.n_repeats
+    if cfg.eval.fold >= folds:
+        raise ConfigError(
+            f"eval.fold={cfg.eval.fold}: expected a fold below train.n_splits * "
+            f"train.n_repeats = {folds}"
+        )
 
 
 # --------------------------------------------------------------------------- building
@@ -543,6 +609,7 @@ __all__ = [
     "ConfigError",
     "DatagenConfig",
     "EvalConfig",
+    "EvalSetup",
     "GaitConfig",
     "HipMount",
     "JointLimits",
@@ -553,12 +620,15 @@ __all__ = [
     "RobotConfig",
     "SimConfig",
     "TrainConfig",
+    "WalkLimits",
     "WalkSetup",
     "build",
     "compose",
     "compose_from_snakemake",
     "config_yaml",
+    "eval_setup",
     "load_config",
+    "nearest_milestone",
     "save_config",
     "to_dict",
     "walk_setup",

@@ -1,9 +1,12 @@
-"""Walk once: ``python -m paperrepro.walk method=cm start=[0,0] goal=[0,-0.25] [KEY=VALUE ...]``.
+"""Walk once: ``python -m paperrepro.walk method=cm|pm start=[0,0] goal=[0,-0.25] [KEY=VALUE ...]``.
 
-``method``, ``start``, ``goal`` and ``gui`` are this command's own options (start and goal
-default to ``eval.start`` and ``eval.goal``); every other argument is a Hydra override of the
-experiment's config. Progress goes to stderr, one line per cycle; the last stdout line is one
-JSON object with the walk's figures.
+This command's own options: ``method`` (``cm``, the planner online; ``pm``, the joint models),
+``start`` and ``goal`` (default ``eval.start`` and ``eval.goal``), ``gui``, and for PM
+``epochs`` (the milestone, default the nearest of ``train.epochs`` to ``eval.epochs``) and
+``models`` (default ``results/{exp}/models``; the fold is ``eval.fold_rule`` and
+``eval.fold``); ``trial=t`` applies evaluation trial t's seeded perturbation (default: none).
+Every other argument is a Hydra override of the experiment's config. Progress goes to stderr,
+one line per cycle; the last stdout line is one JSON object with the walk's figures.
 """
 
 from __future__ import annotations
@@ -12,14 +15,22 @@ import json
 import sys
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from paperrepro.config import Config, ConfigError, build, choice, compose, flag, span
-from paperrepro.planning.gait import nominal_stance
+from paperrepro.config import (
+    Config,
+    ConfigError,
+    build,
+    choice,
+    compose,
+    flag,
+    nearest_milestone,
+    span,
+)
 from paperrepro.robot.urdf import write_urdf
 
 if TYPE_CHECKING:
@@ -28,10 +39,13 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class WalkOptions:
-    method: str = choice("cm", doc="cm: the planner online")
+    method: str = choice("cm", "pm", doc="cm: the planner online; pm: the joint models")
     start: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
     goal: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
     gui: bool = flag(doc="open PyBullet's window when a display exists")
+    epochs: int = span(1, 100000, doc="PM: the milestone of train.epochs", default=1)
+    trial: int = span(0, 1000, doc="apply trial t's perturbation (0: none)", default=0)
+    models: str = field(default="", metadata={"doc": "PM: the models directory"})
 
 
 OPTION_KEYS = tuple(WalkOptions.__dataclass_fields__)
@@ -52,31 +66,42 @@ def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
         else:
             overrides.append(arg)
     cfg = compose(overrides)
-    values = {"method": "cm", "start": list(cfg.eval.start), "goal": list(cfg.eval.goal)}
-    values["gui"] = False
+    values = {
+        "method": "cm",
+        "start": list(cfg.eval.start),
+        "goal": list(cfg.eval.goal),
+        "gui": False,
+        "epochs": nearest_milestone(cfg.train.epochs, cfg.eval.epochs),
+        "models": f"results/{cfg.exp}/models",
+        "trial": 0,
+    }
     values.update(own)
-    return build(WalkOptions, values), cfg
+    options = build(WalkOptions, values)
+    if options.method == "pm" and options.epochs not in cfg.train.epochs:
+        raise ConfigError(
+            f"epochs={options.epochs}: expected a milestone of train.epochs "
+            f"{list(cfg.train.epochs)}"
+        )
+    return options, cfg
 
 
 def walk_once(options: WalkOptions, cfg: Config, workdir: Path, progress=None) -> WalkResult:
     """One walk of ``options.method`` in a fresh world built from ``cfg``."""
     # PyBullet prints a banner when imported: not before the arguments are known to be good.
-    from paperrepro.sim.walker import PlannerPolicy, walk
-    from paperrepro.sim.world import World
+    from paperrepro.sim.evaluation import make_policy, perturbation, perturbed_walk
 
     urdf = workdir / "robot.urdf"
     write_urdf(cfg.robot, urdf)
-    policy = PlannerPolicy(cfg)
-    with World(cfg, urdf, gui=options.gui) as world:
-        return walk(
-            world,
-            policy,
-            cfg,
-            np.array(options.start),
-            np.array(options.goal),
-            nominal_stance(cfg).angles,
-            progress=progress,
-        )
+    if options.method == "pm":
+        from paperrepro.learning.backend import configure
+
+        configure(cfg.train.backend, 1)
+    policy = make_policy(cfg, options.method, options.models, options.epochs)
+    pert = perturbation(cfg, "trials", options.trial - 1) if options.trial else None
+    return perturbed_walk(
+        cfg, policy, urdf, np.array(options.start), np.array(options.goal), pert,
+        progress=progress, gui=options.gui,
+    )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -93,10 +118,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"walk: method={options.method} start={list(options.start)} goal={list(options.goal)}",
         file=sys.stderr,
     )
+    from paperrepro.learning.policy import ModelFileError
+
     with tempfile.TemporaryDirectory(prefix="paperrepro-walk-") as tmp:
-        result = walk_once(options, cfg, Path(tmp), lambda line: print(line, file=sys.stderr))
+        try:
+            result = walk_once(options, cfg, Path(tmp), lambda line: print(line, file=sys.stderr))
+        except ModelFileError as exc:
+            print(f"paperrepro.walk: {exc}", file=sys.stderr)
+            return 2
     print(f"walk: {result.status}: {result.reason}", file=sys.stderr)
-    print(json.dumps({"method": options.method, **result.summary()}))
+    meta = {"method": options.method, "epochs": options.epochs if options.method == "pm" else None}
+    print(json.dumps({**meta, **result.summary()}))
     return 0
 
 

@@ -2,7 +2,14 @@
 import sys
 from pathlib import Path
 
-from paperrepro.config import ConfigError, compose_from_snakemake, to_dict, walk_setup
+from paperrepro.config import (
+    ConfigError,
+    compose_from_snakemake,
+    eval_setup,
+    nearest_milestone,
+    to_dict,
+    walk_setup,
+)
 from paperrepro.robot.model import N_JOINTS, N_LEGS
 
 try:

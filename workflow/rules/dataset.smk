@@ -8,7 +8,9 @@ rule generate_run:
         run=f"{OUT}/runs/{{run}}.npz",
     params:
         setup=to_dict(walk_setup(CFG)),
-        datagen=to_dict(CFG.datagen),
+        # Run r does not depend on how many runs there are: changing datagen.runs adds or
+        # removes runs and reruns none of the others.
+        datagen={k: v for k, v in to_dict(CFG.datagen).items() if k != "runs"},
     log:
         f"{OUT}/logs/runs/{{run}}.log",
     benchmark:

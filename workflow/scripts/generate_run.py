@@ -15,7 +15,7 @@ from paperrepro.sim.datagen import generate_run  # noqa: E402
 run = int(snakemake.wildcards.run)
 record = generate_run(
     build(WalkSetup, snakemake.params.setup),
-    build(DatagenConfig, snakemake.params.datagen, "datagen"),
+    build(DatagenConfig, {**snakemake.params.datagen, "runs": run + 1}, "datagen"),
     run,
     snakemake.input.urdf,
 )

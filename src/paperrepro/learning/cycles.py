@@ -20,9 +20,10 @@ import numpy as np
 
 from paperrepro.io import save_npz, write_text
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
+from paperrepro.report import paper
 from paperrepro.robot.model import N_JOINTS
 
-PAPER_RUNS, PAPER_CYCLES = 400, 2508
+PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
 REQUIRED = ("cycle", "S", "G", "targets", "steps", "status", "reason", "run")
 KEPT_STATUSES = ("reached", "time_limit")
 

@@ -11,9 +11,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import NullFormatter
 
 from paperrepro.io import atomic_write
-from paperrepro.robot.model import JOINT_KINDS, JOINTS_PER_LEG, N_LEGS
+from paperrepro.report import paper
+from paperrepro.report.tables import finite_stats, rmse_overall
+from paperrepro.robot.model import JOINT_KINDS, JOINTS_PER_LEG, N_JOINTS, N_LEGS
 
 
 def save_figure(fig, path: str | os.PathLike[str], dpi: int) -> None:
@@ -60,10 +63,6 @@ def fig3_joint_trajectories(
     save_figure(fig, path, dpi)
 
 
-PAPER_RMSE_SATURATION = 0.005  # Fig. 6: RMSE levels off near 0.005 (std 0.005) from 5000 epochs
-PAPER_BEST_EPOCHS = 5000
-
-
 def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
     """Figure 6: held-out RMSE (rad) against epochs; ``rmse (12, milestones, folds)``.
 
@@ -76,14 +75,14 @@ def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
     for j in range(rmse.shape[0]):
         leg, k = divmod(j, JOINTS_PER_LEG)
         ax.plot(epochs, rmse[j].mean(axis=1), lw=0.8, alpha=0.6, label=f"leg {leg + 1} j{k + 1}")
-    overall = rmse.mean(axis=(0, 2))
-    spread = rmse.mean(axis=0).std(axis=1)
+    overall, spread = rmse_overall(rmse)
     ax.plot(epochs, overall, color="k", lw=2.5, marker="o", label="all joints")
     ax.fill_between(epochs, overall - spread, overall + spread, color="k", alpha=0.15)
-    ax.axhline(PAPER_RMSE_SATURATION, color="tab:red", ls="--", lw=1,
-               label=f"paper: saturation {PAPER_RMSE_SATURATION}")  # fmt: skip
-    if epochs.min() <= PAPER_BEST_EPOCHS <= epochs.max():
-        ax.axvline(PAPER_BEST_EPOCHS, color="tab:red", ls=":", lw=1, label="paper: 5000 epochs")
+    ax.axhline(paper.RMSE_SATURATION, color="tab:red", ls="--", lw=1,
+               label=f"paper: saturation {paper.RMSE_SATURATION}")  # fmt: skip
+    if epochs.min() <= paper.BEST_EPOCHS <= epochs.max():
+        ax.axvline(paper.BEST_EPOCHS, color="tab:red", ls=":", lw=1,
+                   label=f"paper: {paper.BEST_EPOCHS} epochs")  # fmt: skip
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("epochs")
@@ -91,4 +90,187 @@ def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
     ax.set_title("Figure 6: RMSE of the joint models against epochs (mean, +-1 sd over folds)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    save_figure(fig, path, dpi)
+
+
+def _check_versus_epochs(epochs, pm, cm, pm_name: str, cm_name: str):
+    """``epochs (m,)``, ``pm (m, trials)`` and ``cm (trials,)`` as float arrays, or ValueError."""
+    epochs, pm, cm = (np.asarray(a, dtype=float) for a in (epochs, pm, cm))
+    if epochs.ndim != 1 or not len(epochs):
+        raise ValueError(f"epochs has shape {epochs.shape}: expected (milestones,), not empty")
+    if pm.ndim != 2 or pm.shape[0] != len(epochs):
+        raise ValueError(f"{pm_name} has shape {pm.shape}: expected ({len(epochs)}, trials)")
+    if cm.ndim != 1:
+        raise ValueError(f"{cm_name} has shape {cm.shape}: expected (trials,)")
+    return epochs, pm, cm
+
+
+def _versus_epochs(
+    ax,
+    epochs: np.ndarray,
+    pm: np.ndarray,
+    cm: np.ndarray,
+    unit: str,
+    paper_pm: float | None = None,
+    paper_cm: float | None = None,
+) -> None:
+    """PM's mean over trials against epochs with min-max bars, CM's mean and range as a band,
+    and the paper's PM best (at ``paper.BEST_EPOCHS``) and CM mean where given."""
+    stats = finite_stats(pm, axis=1)
+    below, above = stats["mean"] - stats["min"], stats["max"] - stats["mean"]
+    ax.errorbar(
+        epochs,
+        stats["mean"],
+        yerr=[below, above],
+        color="tab:orange",
+        marker="o",
+        capsize=4,
+        label="PM: mean over trials (bars: min-max)",
+    )
+    cm_stats = finite_stats(cm, axis=0)
+    if cm_stats["count"]:
+        ax.axhline(
+            cm_stats["mean"],
+            color="tab:blue",
+            lw=1.5,
+            label=f"CM: mean (band: min-max of {cm_stats['count']} trials)",
+        )
+        ax.axhspan(cm_stats["min"], cm_stats["max"], color="tab:blue", alpha=0.12)
+    if paper_pm is not None:
+        label = f"paper: PM {paper_pm:g} {unit} at {paper.BEST_EPOCHS} epochs"
+        if epochs.min() <= paper.BEST_EPOCHS <= epochs.max():
+            ax.plot(
+                [paper.BEST_EPOCHS],
+                [paper_pm],
+                color="tab:red",
+                marker="*",
+                ms=14,
+                ls="none",
+                label=label,
+            )
+        else:  # off our axis: a level to read against
+            ax.axhline(
+                paper_pm, color="tab:red", ls=":", lw=1.2, label=f"{label} (outside our epochs)"
+            )
+    if paper_cm is not None:
+        ax.axhline(
+            paper_cm, color="tab:red", ls="--", lw=1.2, label=f"paper: CM mean {paper_cm:g} {unit}"
+        )
+    if epochs.min() > 0 and epochs.max() / epochs.min() > 10:
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.tick_params(axis="x", labelrotation=45)  # milestones crowd at the top of a log axis
+    ax.set_xticks(epochs, [f"{e:g}" for e in epochs])
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+def fig7_distance_vs_epochs(
+    epochs, pm_distance_m, cm_distance_m, path: str | os.PathLike[str], dpi: int = 150
+) -> None:
+    """Figure 7: mean distance error D (cm) of the PM walks against epochs.
+
+    ``epochs (milestones,)``; ``pm_distance_m (milestones, trials)`` and ``cm_distance_m
+    (trials,)`` are the walks' final distances to the goal (m); NaN (a walk without a result)
+    is left out of means and ranges. CM does not depend on epochs: a horizontal reference.
+    """
+    epochs, pm, cm = _check_versus_epochs(
+        epochs, pm_distance_m, cm_distance_m, "pm_distance_m", "cm_distance_m"
+    )
+    fig, ax = plt.subplots(figsize=(8, 5))
+    _versus_epochs(
+        ax, epochs, 100.0 * pm, 100.0 * cm, "cm", paper.FIG7_BEST_D_CM, paper.TABLE5_MEAN_D_CM["cm"]
+    )
+    ax.set_xlabel("epochs")
+    ax.set_ylabel("distance error D (cm)")
+    ax.set_title("Figure 7: distance error against epochs")
+    save_figure(fig, path, dpi)
+
+
+def fig8_time_vs_epochs(
+    epochs,
+    pm_wall_s,
+    pm_paced_s,
+    cm_wall_s,
+    cm_paced_s,
+    path: str | os.PathLike[str],
+    dpi: int = 150,
+) -> None:
+    """Figure 8: mean walking time T (s) of the PM walks against epochs, two panels.
+
+    (a) the wall-clock time of our walks; (b) the time at real-time pacing (simulated time
+    plus planning or inference time), the comparable of the paper's Gazebo T, with the
+    paper's values. ``pm_* (milestones, trials)``, ``cm_* (trials,)``, s; NaN left out.
+    """
+    epochs, pm_wall, cm_wall = _check_versus_epochs(
+        epochs, pm_wall_s, cm_wall_s, "pm_wall_s", "cm_wall_s"
+    )
+    _, pm_paced, cm_paced = _check_versus_epochs(
+        epochs, pm_paced_s, cm_paced_s, "pm_paced_s", "cm_paced_s"
+    )
+    fig, (wall, paced) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    _versus_epochs(wall, epochs, pm_wall, cm_wall, "s")
+    _versus_epochs(
+        paced, epochs, pm_paced, cm_paced, "s", paper.FIG8_BEST_T_S, paper.TABLE5_MEAN_T_S["cm"]
+    )
+    wall.set_title("(a) wall-clock time of our walks")
+    paced.set_title("(b) at real-time pacing: simulated time + planning or inference time")
+    wall.set_ylabel("T wall (s)")
+    paced.set_ylabel("T paced (s)")
+    paced.set_xlabel("epochs")
+    fig.suptitle("Figure 8: walking time against epochs")
+    save_figure(fig, path, dpi)
+
+
+def _check_record(record, name: str) -> None:
+    n = len(record.t_s)
+    for field in ("commanded", "measured"):
+        shape = np.shape(getattr(record, field))
+        if shape != (n, N_JOINTS):
+            raise ValueError(f"{name}.{field} has shape {shape}: expected ({n}, {N_JOINTS})")
+
+
+def fig9_joint_trajectories(
+    cm, pm, control_rate_hz: float, path: str | os.PathLike[str], dpi: int = 150
+) -> None:
+    """Figure 9: commanded (dashed) and measured (solid) joint angles (rad) of a CM and a PM walk.
+
+    ``cm`` and ``pm`` are :class:`paperrepro.sim.records.WalkRecord`; time (s) is each
+    record's ``t_s``, so walks of different lengths share the axis. One panel per leg (rows)
+    and joint (columns); dotted lines mark cycle starts (``cycle_start / control_rate_hz``).
+    """
+    _check_record(cm, "cm")
+    _check_record(pm, "pm")
+    fig, axes = plt.subplots(N_LEGS, JOINTS_PER_LEG, figsize=(13, 10), sharex=True, squeeze=False)
+    starts = np.union1d(cm.cycle_start[1:], pm.cycle_start[1:]) / control_rate_hz  # s
+    styles = (
+        (cm, "commanded", "tab:blue", "--", "CM commanded"),
+        (cm, "measured", "tab:blue", "-", "CM measured"),
+        (pm, "commanded", "tab:orange", "--", "PM commanded"),
+        (pm, "measured", "tab:orange", "-", "PM measured"),
+    )
+    for j, ax in enumerate(axes.flat):
+        for record, field, colour, ls, label in styles:
+            ax.plot(
+                record.t_s, getattr(record, field)[:, j], color=colour, ls=ls, lw=1, label=label
+            )
+        ax.vlines(starts, 0, 1, transform=ax.get_xaxis_transform(), color="0.8", ls=":", lw=0.8)
+        ax.grid(alpha=0.3)
+    for leg in range(N_LEGS):
+        axes[leg, 0].set_ylabel(f"leg {leg + 1}\nangle (rad)")
+    for k, kind in enumerate(JOINT_KINDS):
+        axes[0, k].set_title(f"j{k + 1} ({kind})")
+        axes[-1, k].set_xlabel("time (s)")
+    epochs = pm.summary.get("epochs")
+    fig.suptitle(
+        "Figure 9: joint angles in simulation, CM and PM"
+        + (f" ({epochs} epochs)" if epochs is not None else "")
+    )
+    fig.legend(
+        *axes[0, 0].get_legend_handles_labels(),
+        loc="upper center",
+        ncol=4,
+        bbox_to_anchor=(0.5, 0.96),
+        frameon=False,
+    )
     save_figure(fig, path, dpi)

@@ -78,6 +78,15 @@ class WalkResult:
         """D: distance from the final base position to the goal (m)."""
         return float(np.hypot(*(self.goal - self.final)))
 
+    @property
+    def paced_s(self) -> float:
+        """T paced at real time: the simulated time plus the time the robot waits for its plans.
+
+        A robot that executes in real time and computes each cycle before moving takes this
+        long; it is the comparable of the paper's T, which Gazebo ran at real time.
+        """
+        return self.sim_time_s + self.compute_s
+
     def concatenated(self, name: str) -> np.ndarray:
         """One execution array over the whole walk, e.g. ``base_pose`` ``(n, 6)``."""
         parts = [getattr(c.execution, name) for c in self.cycles]
@@ -92,8 +101,14 @@ class WalkResult:
         inside = self.concatenated("cop_inside")
         plan_ms = [1e3 * c.command.compute_s for c in self.cycles]
 
-        def extreme(fn, column: int) -> float | None:
-            return round(float(fn(pose[:, column])), 5) if len(pose) else None
+        # Table 6 measures the tilt relative to the nominal orientation: the settled stance
+        # the walk starts from.
+        rpy0 = self.cycles[0].start.base_rpy if self.cycles else np.zeros(3)
+
+        def extreme(fn, column: int, relative: bool = False) -> float | None:
+            if not len(pose):
+                return None
+            return round(float(fn(pose[:, column] - (rpy0[column - 3] if relative else 0.0))), 5)
 
         return {
             "status": self.status,
@@ -107,12 +122,17 @@ class WalkResult:
             "physics_s": round(self.physics_s, 4),
             "other_s": round(self.wall_s - self.compute_s - self.physics_s, 4),
             "sim_time_s": round(self.sim_time_s, 4),
+            "T_paced_s": round(self.paced_s, 4),
             "cycles": len(self.cycles),
             "plan_ms_median": round(float(np.median(plan_ms)), 3) if plan_ms else None,
             "roll_min": extreme(np.min, 3),
             "roll_max": extreme(np.max, 3),
             "pitch_min": extreme(np.min, 4),
             "pitch_max": extreme(np.max, 4),
+            "roll_rel_min": extreme(np.min, 3, True),
+            "roll_rel_max": extreme(np.max, 3, True),
+            "pitch_rel_min": extreme(np.min, 4, True),
+            "pitch_rel_max": extreme(np.max, 4, True),
             "cop_inside_fraction": (
                 round(float(inside[supported].mean()), 5) if supported.any() else None
             ),

@@ -1,0 +1,163 @@
+"""The proposed method (PM): twelve joint models map (S, G) to one cycle of joint targets.
+
+Each joint's Table-4 MLP is loaded once from its fold's ``.keras`` file
+(``models/joint{j}/epochs{E}/fold{f}.keras``); its weights are then stacked into arrays and a
+cycle is one batched forward pass of all twelve in NumPy, with no framework call per cycle:
+x (4,) -> ReLU(x W1 + b1) -> ReLU(. W2 + b2) -> . W3 + b3 = 240 targets per joint.
+``tests/learning/test_policy.py`` checks it against ``model.predict``.
+
+Which fold serves each joint is ``eval.fold_rule``: ``fixed`` takes fold ``eval.fold`` for
+every joint, ``best`` each joint's fold with the lowest held-out RMSE in its ``metrics.json``.
+
+The stance of a PM cycle (which feet bear weight, used only for the centre-of-pressure check)
+is read from the commanded feet themselves: a foot swings where its commanded height, from
+the forward kinematics of the targets, is more than a quarter of ``planner.gait.swing_height``
+above its median height in the cycle.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from paperrepro.config import Config, WalkSetup
+from paperrepro.robot import kinematics
+from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, RobotModel
+from paperrepro.sim.walker import CycleCommand
+from paperrepro.sim.world import Measurement
+
+SWING_FRACTION = 0.25  # of swing_height: the commanded lift that marks a swing foot
+
+
+class ModelFileError(FileNotFoundError):
+    """A joint model that is missing or unusable (one line naming the joint and the file)."""
+
+
+def joint_dir(models_dir: str | os.PathLike[str], joint: int, epochs: int) -> Path:
+    return Path(models_dir) / f"joint{joint}" / f"epochs{epochs}"
+
+
+def _where(joint: int) -> str:
+    return f"joint {joint} ({JOINT_NAMES[joint]})"
+
+
+def choose_folds(
+    models_dir: str | os.PathLike[str], epochs: int, rule: str, fold: int
+) -> tuple[int, ...]:
+    """The fold serving each joint: ``fold`` for all (``fixed``) or each joint's best."""
+    if rule == "fixed":
+        return (fold,) * N_JOINTS
+    if rule != "best":
+        raise ValueError(f"fold rule {rule!r}: expected 'fixed' or 'best'")
+    folds = []
+    for j in range(N_JOINTS):
+        path = joint_dir(models_dir, j, epochs) / "metrics.json"
+        try:
+            metrics = json.loads(path.read_text())
+            rmse = [f["test_rmse_rad"] for f in metrics["folds"]]
+        except FileNotFoundError:
+            raise ModelFileError(f"{_where(j)}: no metrics file {path} (run train_joint)") from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ModelFileError(f"{_where(j)}: unreadable metrics file {path} ({exc})") from None
+        folds.append(int(np.argmin(rmse)))
+    return tuple(folds)
+
+
+@dataclass(frozen=True, eq=False)
+class JointModels:
+    """The twelve joint MLPs as stacked weight arrays (joint-index order)."""
+
+    W1: np.ndarray  # (12, 4, 16)
+    b1: np.ndarray  # (12, 1, 16)
+    W2: np.ndarray  # (12, 16, 48)
+    b2: np.ndarray  # (12, 1, 48)
+    W3: np.ndarray  # (12, 48, 240)
+    b3: np.ndarray  # (12, 1, 240)
+    sources: tuple[str, ...]  # the file each joint came from
+
+    @classmethod
+    def from_weights(cls, weights: Sequence[Sequence[np.ndarray]], sources: Sequence[str]):
+        """From each joint's ``model.get_weights()`` (W1, b1, W2, b2, W3, b3)."""
+        if len(weights) != N_JOINTS:
+            raise ValueError(f"{len(weights)} joint models: expected {N_JOINTS}")
+        stacked = [np.stack([np.asarray(w[i], np.float64) for w in weights]) for i in range(6)]
+        for i in (1, 3, 5):
+            stacked[i] = stacked[i][:, None, :]
+        return cls(*stacked, sources=tuple(str(s) for s in sources))
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """Targets ``(b, 240, 12)`` (rad) for inputs ``x (b, 4)`` = (S_x, S_y, G_x, G_y) (m)."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.W1.shape[1]:
+            raise ValueError(f"inputs of shape {x.shape}: expected (b, {self.W1.shape[1]})")
+        h = np.maximum(np.matmul(x[None], self.W1) + self.b1, 0.0)  # (12, b, 16)
+        h = np.maximum(np.matmul(h, self.W2) + self.b2, 0.0)
+        return np.transpose(np.matmul(h, self.W3) + self.b3, (1, 2, 0))
+
+    def cycle(self, s_xy: np.ndarray, g_xy: np.ndarray) -> np.ndarray:
+        """One cycle's targets ``(240, 12)`` (rad) from S and G (m)."""
+        return self.predict(np.r_[s_xy, g_xy][None])[0]
+
+
+def load_joint_models(
+    models_dir: str | os.PathLike[str], epochs: int, folds: Sequence[int]
+) -> JointModels:
+    """Load fold ``folds[j]`` of each joint at milestone ``epochs`` with ``keras.saving``.
+
+    Call :func:`paperrepro.learning.backend.configure` first. A missing or unreadable file is a
+    :class:`ModelFileError` naming the joint and the file.
+    """
+    import keras
+
+    if len(folds) != N_JOINTS:
+        raise ValueError(f"{len(folds)} folds: expected one per joint ({N_JOINTS})")
+    weights, sources = [], []
+    for j, fold in enumerate(folds):
+        path = joint_dir(models_dir, j, epochs) / f"fold{fold}.keras"
+        if not path.is_file():
+            raise ModelFileError(
+                f"{_where(j)}: no model file {path}: expected fold {fold} of train_joint at "
+                f"{epochs} epochs"
+            )
+        try:
+            model = keras.saving.load_model(path, compile=False)
+        except Exception as exc:  # Keras raises many types for a damaged archive
+            raise ModelFileError(
+                f"{_where(j)}: unreadable model file {path} ({type(exc).__name__}: {exc})"
+            ) from None
+        w = model.get_weights()
+        shapes = [a.shape for a in w]
+        if shapes != [(4, 16), (16,), (16, 48), (48,), (48, 240), (240,)]:
+            raise ModelFileError(f"{_where(j)}: {path} has weights {shapes}: expected Table 4's")
+        weights.append(w)
+        sources.append(str(path))
+    return JointModels.from_weights(weights, sources)
+
+
+def commanded_stance(model: RobotModel, targets: np.ndarray, swing_height: float) -> np.ndarray:
+    """``(n, 4)`` bool: the feet the targets ``(n, 12)`` keep down (see the module docstring)."""
+    feet = kinematics.forward(model, targets, np.zeros(6))  # (n, 4, 3), body frame
+    lift = feet[..., 2] - np.median(feet[..., 2], axis=0)
+    return lift <= SWING_FRACTION * swing_height
+
+
+class ModelPolicy:
+    """The proposed method: each cycle's targets are the joint models' output for (S, G)."""
+
+    def __init__(self, cfg: Config | WalkSetup, models: JointModels):
+        self.models = models
+        self.robot = RobotModel.from_config(cfg.robot)
+        self.swing_height = cfg.planner.gait.swing_height
+
+    def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
+        t0 = time.perf_counter()
+        targets = self.models.cycle(state.base_pos[:2], np.asarray(goal, dtype=float))
+        compute = time.perf_counter() - t0
+        stance = commanded_stance(self.robot, targets, self.swing_height)
+        return CycleCommand(targets, stance, compute)

@@ -1,0 +1,348 @@
+"""The reproduction report: every number the paper reports beside ours, with a verdict.
+
+:func:`build_report` turns a :class:`ReportInputs` (tables, walk summaries, training RMSE and
+the relative links of the figures) into one Markdown page; it reads and writes nothing.
+:func:`write_report` writes the page atomically.
+
+A reproduced number *matches* when ``|ours - paper| <= tolerance * |paper|``; an epoch
+milestone matches only when equal. Times: the paper's T was measured in Gazebo at real time,
+so our comparable is ``T_paced_s`` (simulated time plus planning or inference time); the wall
+time of our walk (faster than real time) is shown for reference and not judged.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from paperrepro.io import write_text
+from paperrepro.report import paper
+from paperrepro.report.tables import (
+    MISSING,
+    Summary,
+    extremes_row,
+    finite_stats,
+    fmt,
+    markdown_table,
+    mean_row,
+    milestone_matrix,
+    rmse_overall,
+    t_ratio,
+    table5_markdown,
+    table6_markdown,
+    walk_stats,
+    walks_markdown,
+)
+from paperrepro.robot.model import N_JOINTS
+
+Rule = Literal["tolerance", "exact", "reference"]
+MATCH, DIFFERS, UNKNOWN, NOT_JUDGED = "match", "differs", "n/a", "not judged"
+
+
+@dataclass(frozen=True)
+class FigureLinks:
+    """Paths of the figures relative to the report's folder (Markdown image links)."""
+
+    fig3: str
+    fig6: str
+    fig7: str
+    fig8: str
+    fig9: str
+    gif: str
+
+
+@dataclass(frozen=True, eq=False)
+class ReportInputs:
+    """What the report is built from.
+
+    ``epochs (milestones,)`` are the training milestones, in order; ``rmse (12, milestones,
+    folds)`` the held-out RMSE (rad) per joint, milestone and fold; ``pm_walks[m]`` the PM
+    trial summaries at ``epochs[m]`` and ``cm_walks`` the CM trials (the walks of Figures 7-8);
+    ``table5`` and ``table6`` the :func:`~paperrepro.report.tables.table5` and
+    :func:`~paperrepro.report.tables.table6` of the CM trials and the PM trials at
+    ``table5_epochs``; ``heldout_cm`` and ``heldout_pm`` the summaries of the held-out walks;
+    ``dataset`` the dataset summary (runs, runs_by_status, iterations, cycles_kept,
+    cycles_dropped); ``decisions_link`` the relative link to ``docs/decisions.md``.
+    """
+
+    exp: str
+    profile: str
+    relative_tolerance: float
+    dataset: Mapping[str, Any]
+    epochs: Sequence[int]
+    rmse: np.ndarray
+    table5: pd.DataFrame
+    table6: pd.DataFrame
+    pm_walks: Sequence[Sequence[Summary]]
+    cm_walks: Sequence[Summary]
+    heldout_cm: Sequence[Summary]
+    heldout_pm: Sequence[Summary]
+    table5_epochs: int
+    figures: FigureLinks
+    decisions_link: str
+
+    def __post_init__(self) -> None:
+        m = len(self.epochs)
+        shape = np.shape(self.rmse)
+        if len(shape) != 3 or shape[:2] != (N_JOINTS, m):
+            raise ValueError(f"rmse has shape {shape}: expected ({N_JOINTS}, {m}, folds)")
+        if len(self.pm_walks) != m:
+            raise ValueError(f"pm_walks has {len(self.pm_walks)} milestones: expected {m}")
+        if self.table5_epochs not in self.epochs:
+            raise ValueError(f"table5_epochs {self.table5_epochs} is not a milestone {self.epochs}")
+        if not self.relative_tolerance >= 0:
+            raise ValueError(f"relative_tolerance {self.relative_tolerance}: expected >= 0")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One reported number: the paper's, ours (None when we have none) and how it is judged.
+
+    ``rule``: ``tolerance`` (the relative-tolerance rule), ``exact`` (an epoch milestone) or
+    ``reference`` (shown beside the paper's number, not judged).
+    """
+
+    quantity: str
+    paper: float
+    ours: float | None
+    note: str = ""
+    rule: Rule = "tolerance"
+
+
+def _missing(value: float | None) -> bool:
+    return value is None or not math.isfinite(value)
+
+
+def verdict(ours: float | None, paper_value: float, tolerance: float) -> str:
+    """``match`` when ``|ours - paper| <= tolerance * |paper|``, else ``differs``; ``n/a``
+    when ours is None or not finite. The boundary counts as a match, up to rounding."""
+    if _missing(ours):
+        return UNKNOWN
+    bound = tolerance * abs(paper_value)
+    gap = abs(ours - paper_value)
+    return MATCH if gap <= bound or math.isclose(gap, bound, rel_tol=1e-9) else DIFFERS
+
+
+def judge(row: Comparison, tolerance: float) -> str:
+    """The verdict of one row under its rule."""
+    if row.rule == "reference":
+        return NOT_JUDGED
+    if row.rule == "exact":
+        return UNKNOWN if _missing(row.ours) else (MATCH if row.ours == row.paper else DIFFERS)
+    return verdict(row.ours, row.paper, tolerance)
+
+
+def tolerance_statement(tolerance: float) -> str:
+    """The report's rule for a match, in one paragraph."""
+    return (
+        f"**Tolerance.** A reproduced number matches when "
+        f"`|ours - paper| <= {tolerance:g} * |paper|` (relative tolerance {tolerance:g}); "
+        "otherwise it differs. An epoch milestone matches only when it is the same. The "
+        "paper's T was measured in Gazebo at real time: we compare our T paced (simulated "
+        "time plus planning or inference time, the walk at real-time pacing with the robot "
+        "waiting for each plan) and show our wall time, not judged, beside it."
+    )
+
+
+def _num(value: float | None) -> str:
+    return MISSING if _missing(value) else f"{value:.6g}"
+
+
+def _difference(row: Comparison) -> str:
+    if _missing(row.ours):
+        return MISSING
+    if row.rule == "exact":
+        return "same" if row.ours == row.paper else f"x{row.ours / row.paper:.3g}"
+    ratio = f" (x{row.ours / row.paper:.3g})" if row.paper else ""
+    return f"{row.ours - row.paper:+.4g}{ratio}"
+
+
+def comparison_markdown(rows: Sequence[Comparison], tolerance: float) -> str:
+    """The comparison table: quantity, paper, ours, difference (ratio), verdict, note."""
+    header = ["quantity", "paper", "ours", "ours - paper (ratio)", "verdict", "note"]
+    cells = [
+        [r.quantity, _num(r.paper), _num(r.ours), _difference(r), judge(r, tolerance), r.note]
+        for r in rows
+    ]
+    return markdown_table(header, cells)
+
+
+def best_milestone(epochs: Sequence[int], values: np.ndarray) -> tuple[int | None, float | None]:
+    """The milestone with the least mean over trials of ``values (milestones, trials)`` and
+    that mean (NaN skipped); ``(None, None)`` when no milestone has a finite value."""
+    means = finite_stats(values, axis=1)["mean"]
+    if not np.isfinite(means).any():
+        return None, None
+    best = int(np.argmin(np.where(np.isfinite(means), means, np.inf)))
+    return int(epochs[best]), float(means[best])
+
+
+def _float(value: Any) -> float | None:
+    return None if value is None or pd.isna(value) else float(value)
+
+
+WALL_NOTE = "wall clock of our walk, physics not paced to real time; not the paper's measure"
+
+
+def _table5_means(method: str, mean: pd.Series, note: str) -> list[Comparison]:
+    """Table 5's mean D and T of one method: T paced judged, T wall for reference."""
+    name = f"Table 5: {method.upper()} mean"
+    d_cm, t_s = paper.TABLE5_MEAN_D_CM[method], paper.TABLE5_MEAN_T_S[method]
+    return [
+        Comparison(f"{name} D (cm)", d_cm, _float(mean["D_cm"]), note),
+        Comparison(f"{name} T, paced (s)", t_s, _float(mean["T_paced_s"]), note),
+        Comparison(f"{name} T, wall (s)", t_s, _float(mean["T_wall_s"]), WALL_NOTE, "reference"),
+    ]
+
+
+def comparisons(inputs: ReportInputs) -> list[Comparison]:
+    """Every number the paper reports, beside ours."""
+    ds = inputs.dataset
+    runs, cycles = int(ds["runs"]), int(ds["cycles_kept"])
+    epochs = list(inputs.epochs)
+    rmse, sd = rmse_overall(inputs.rmse)
+    last, folds = epochs[-1], np.shape(inputs.rmse)[2]
+    rmse_note = (
+        f"ours at {last} epochs (our largest milestone), {N_JOINTS} joints x {folds} folds; "
+        f"paper: from {paper.RMSE_SATURATION_EPOCHS} epochs on, printed as rad^2"
+    )
+    cm, pm = mean_row(inputs.table5, "cm"), mean_row(inputs.table5, "pm")
+    ratio_note = f"paper: {paper.TABLE5_MEAN_T_S['cm']:g} / {paper.TABLE5_MEAN_T_S['pm']:g} s"
+    ext = extremes_row(inputs.table6)
+    d_m = milestone_matrix(inputs.pm_walks, "D_m")
+    paced_s = milestone_matrix(inputs.pm_walks, "T_paced_s")
+    fig7_epochs, fig7_d_m = best_milestone(epochs, d_m)
+    fig8_epochs, fig8_t_s = best_milestone(epochs, paced_s)
+    milestone_rule: Rule = "exact" if paper.BEST_EPOCHS in epochs else "reference"
+    milestone_note = f"our milestones: {', '.join(map(str, epochs))}" + (
+        "" if milestone_rule == "exact" else f"; {paper.BEST_EPOCHS} not among them"
+    )
+    rows = [
+        Comparison("Dataset: cycles", paper.CYCLES, cycles,
+                   f"from {runs} runs (paper {paper.RUNS}); {ds['cycles_dropped']} dropped"),
+        Comparison("Dataset: cycles per run", paper.CYCLES / paper.RUNS, cycles / runs,
+                   "derived: cycles / runs"),
+        Comparison("Fig. 6: held-out RMSE at saturation (rad)", paper.RMSE_SATURATION,
+                   float(rmse[-1]), rmse_note),
+        Comparison("Fig. 6: its sd over folds (rad)", paper.RMSE_SATURATION_SD, float(sd[-1]),
+                   f"ours at {last} epochs, sd over folds of the joints' mean"),
+        *_table5_means("cm", cm, str(cm["status"])),
+        *_table5_means("pm", pm, f"PM at {inputs.table5_epochs} epochs, {pm['status']}"),
+        Comparison("Table 5: CM/PM ratio of mean T, paced", paper.CM_PM_T_RATIO,
+                   t_ratio(inputs.table5, "T_paced_s"), ratio_note),
+        Comparison("Table 5: CM/PM ratio of mean T, wall", paper.CM_PM_T_RATIO,
+                   t_ratio(inputs.table5, "T_wall_s"), WALL_NOTE, "reference"),
+        *(
+            Comparison(f"Table 6: {c.replace('_', ' ')}, "
+                       f"{'largest' if c.endswith('max') else 'smallest'} of the trials (rad)",
+                       paper.TABLE6_EXTREMES[c], _float(ext[c]),
+                       f"PM trials ({ext['status']}), relative to the start orientation")
+            for c in paper.TABLE6_COLUMNS
+        ),
+        Comparison("Fig. 7: best epochs (least mean D)", paper.FIG7_BEST_EPOCHS, fig7_epochs,
+                   milestone_note, milestone_rule),
+        Comparison("Fig. 7: mean D at the best epochs (cm)", paper.FIG7_BEST_D_CM,
+                   None if fig7_d_m is None else 100.0 * fig7_d_m,
+                   f"ours at {fig7_epochs} epochs"),
+        Comparison("Fig. 8: best epochs (least mean T paced)", paper.FIG8_BEST_EPOCHS,
+                   fig8_epochs, milestone_note, milestone_rule),
+        Comparison("Fig. 8: mean T paced at the best epochs (s)", paper.FIG8_BEST_T_S, fig8_t_s,
+                   f"ours at {fig8_epochs} epochs"),
+    ]  # fmt: skip
+    return rows
+
+
+def _training_markdown(epochs: Sequence[int], rmse: np.ndarray) -> str:
+    overall, sd = rmse_overall(rmse)
+    rows = [[str(e), fmt(m, 5), fmt(s, 5)] for e, m, s in zip(epochs, overall, sd, strict=True)]
+    return markdown_table(["epochs", "held-out RMSE (rad)", "sd over folds (rad)"], rows)
+
+
+def _ratio(numerator: float, denominator: float) -> float:
+    return numerator / denominator if denominator and not _missing(denominator) else math.nan
+
+
+def _heldout(cm: Sequence[Summary], pm: Sequence[Summary], epochs: int) -> str:
+    groups = {"CM": cm, f"PM {epochs} epochs": pm}
+    cm_stats, pm_stats = walk_stats(cm), walk_stats(pm)
+    ratio = _ratio(cm_stats["plan_ms_median"], pm_stats["plan_ms_median"])
+    return (
+        "The walks of the held-out set. Means are over all walks of a method, whatever "
+        "their status; reached counts the walks that ended within the stop distance; "
+        "compute per cycle is the "
+        "median over walks of each walk's median planning (CM) or inference (PM) time.\n\n"
+        + walks_markdown(groups)
+        + f"\nCompute per cycle: CM {fmt(cm_stats['plan_ms_median'], 1)} ms, PM "
+        f"{fmt(pm_stats['plan_ms_median'], 1)} ms; CM/PM = {fmt(ratio, 1)}.\n"
+    )
+
+
+def build_report(inputs: ReportInputs) -> str:
+    """The reproduction report as Markdown."""
+    tol = inputs.relative_tolerance
+    rows = comparisons(inputs)
+    verdicts = [judge(r, tol) for r in rows]
+    judged = [v for v in verdicts if v != NOT_JUDGED]
+    figs = inputs.figures
+    ds = inputs.dataset
+    by_status = ", ".join(f"{k} {v}" for k, v in dict(ds.get("runs_by_status", {})).items())
+    walk = inputs.cm_walks[0] if inputs.cm_walks else {}
+    route = (
+        f"from {tuple(walk.get('start', paper.EVAL_START))} to "
+        f"{tuple(walk.get('goal', paper.EVAL_GOAL))} m"
+    )
+    milestone_groups = {"CM": inputs.cm_walks} | {
+        f"PM {e} epochs": walks for e, walks in zip(inputs.epochs, inputs.pm_walks, strict=True)
+    }
+    sections = [
+        f"# Reproduction report: {inputs.exp}",
+        f"Experiment `{inputs.exp}`, profile `{inputs.profile}`. Paper: supervised MLP joint "
+        "models for the crawl of a 12-DoF sprawling quadruped (Applied Sciences 2023, 13(4), "
+        f"2658). Our choices where the paper is silent or inconsistent: "
+        f"[decisions]({inputs.decisions_link}).",
+        tolerance_statement(tol),
+        "## Comparison with the paper",
+        f"{judged.count(MATCH)} of {len(judged)} judged quantities match, "
+        f"{judged.count(DIFFERS)} differ, {judged.count(UNKNOWN)} have no value of ours; "
+        f"{len(verdicts) - len(judged)} are shown for reference only.",
+        comparison_markdown(rows, tol).rstrip(),
+        "## Dataset (Section 4, Figure 3)",
+        f"{ds['runs']} runs ({by_status}), {ds.get('iterations', MISSING)} iterations, "
+        f"{ds['cycles_kept']} cycles kept, {ds['cycles_dropped']} dropped; the paper: "
+        f"{paper.RUNS} runs, {paper.CYCLES} cycles.",
+        f"![Figure 3: joint trajectories of the data]({figs.fig3})",
+        "## Training (Figure 6)",
+        _training_markdown(inputs.epochs, inputs.rmse).rstrip(),
+        f"![Figure 6: RMSE against epochs]({figs.fig6})",
+        "## Walking (Section 6)",
+        f"{len(inputs.cm_walks)} CM trials and, at each milestone, "
+        f"{max(map(len, inputs.pm_walks))} PM trials, {route}.",
+        f"### Table 5 (PM at {inputs.table5_epochs} epochs)",
+        table5_markdown(inputs.table5).rstrip(),
+        "### Table 6",
+        table6_markdown(inputs.table6).rstrip(),
+        "### Figures 7 and 8: the trials at every milestone",
+        walks_markdown(milestone_groups).rstrip(),
+        f"![Figure 7: distance error against epochs]({figs.fig7})",
+        f"![Figure 8: walking time against epochs]({figs.fig8})",
+        "### Figure 9 and the walk",
+        f"![Figure 9: joint trajectories in simulation]({figs.fig9})",
+        f"![A walk in the simulator]({figs.gif})",
+        "## Held-out walks",
+        _heldout(inputs.heldout_cm, inputs.heldout_pm, inputs.table5_epochs).rstrip(),
+        "## Decisions",
+        f"Every choice and deviation from the paper, with its reason: "
+        f"[docs/decisions.md]({inputs.decisions_link}).",
+    ]
+    return "\n\n".join(sections) + "\n"
+
+
+def write_report(path: str | os.PathLike[str], text: str) -> None:
+    """Write the report's Markdown to ``path`` atomically."""
+    write_text(path, text if text.endswith("\n") else text + "\n")

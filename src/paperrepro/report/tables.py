@@ -1,0 +1,377 @@
+"""Tables 5 and 6 from walk summaries, as DataFrames, CSV and Markdown.
+
+A walk summary is the JSON object of a walk record (:mod:`paperrepro.sim.records`): the
+caller's ``method``, ``epochs``, ``set`` and ``index`` and the figures of
+:meth:`paperrepro.sim.walker.WalkResult.summary` (D in m, times in s, angles in rad). Any
+number may be None (a walk without cycles); it becomes NaN here, and means, extremes and
+ratios skip NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from paperrepro.io import write_text
+from paperrepro.report import paper
+from paperrepro.robot.model import N_JOINTS
+
+Summary = Mapping[str, Any]
+
+DIGITS = 4  # decimals kept in the tables (the paper prints 4)
+MISSING = "n/a"
+
+# Table 5's own columns: name -> (summary key, factor to the column's unit).
+TABLE5_VALUES = {
+    "D_cm": ("D_m", 100.0),
+    "T_wall_s": ("T_s", 1.0),
+    "T_paced_s": ("T_paced_s", 1.0),
+    "compute_s": ("compute_s", 1.0),
+    "physics_s": ("physics_s", 1.0),
+    "other_s": ("other_s", 1.0),
+    "sim_time_s": ("sim_time_s", 1.0),
+    "cycles": ("cycles", 1.0),
+    "plan_ms_median": ("plan_ms_median", 1.0),
+}
+# Table 6's columns and the relative-orientation keys they come from.
+TABLE6_KEYS = {
+    "pitch_max": "pitch_rel_max",
+    "pitch_min": "pitch_rel_min",
+    "roll_max": "roll_rel_max",
+    "roll_min": "roll_rel_min",
+}
+
+
+# ----------------------------------------------------------------------------- summaries
+
+
+def summary_values(summaries: Sequence[Summary], key: str) -> np.ndarray:
+    """``summaries[i][key]`` as floats ``(n,)``; None or a missing key gives NaN."""
+    return np.array([s.get(key) for s in summaries], dtype=float).reshape(len(summaries))
+
+
+def column_values(summaries: Sequence[Summary], column: str) -> np.ndarray:
+    """A :data:`TABLE5_VALUES` column (D in cm, times in s) of the walks, ``(n,)``, NaN-filled."""
+    key, factor = TABLE5_VALUES[column]
+    return summary_values(summaries, key) * factor
+
+
+def milestone_matrix(per_milestone: Sequence[Sequence[Summary]], key: str) -> np.ndarray:
+    """``key`` of the walks of each milestone, ``(milestones, trials)``, NaN-padded.
+
+    Milestones with fewer walks than the longest are padded with NaN at the end.
+    """
+    width = max((len(walks) for walks in per_milestone), default=0)
+    out = np.full((len(per_milestone), width), np.nan)
+    for m, walks in enumerate(per_milestone):
+        out[m, : len(walks)] = summary_values(walks, key)
+    return out
+
+
+def finite_stats(values: np.ndarray, axis: int = -1) -> dict[str, np.ndarray]:
+    """Mean, min, max and count of the finite entries of ``values`` along ``axis``.
+
+    NaN where a slice has no finite entry, without the warnings of ``np.nanmean``.
+    """
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    count = finite.sum(axis=axis)
+    some = count > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(finite, values, 0.0).sum(axis=axis) / count
+    low = np.where(finite, values, np.inf).min(axis=axis, initial=np.inf)
+    high = np.where(finite, values, -np.inf).max(axis=axis, initial=-np.inf)
+    return {
+        "mean": np.where(some, mean, np.nan),
+        "min": np.where(some, low, np.nan),
+        "max": np.where(some, high, np.nan),
+        "count": count,
+    }
+
+
+def rmse_overall(rmse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per milestone, the RMSE (rad) over all joints and folds and its standard deviation over
+    folds (of the mean over joints), as Figure 6 draws them; ``rmse (12, milestones, folds)``."""
+    rmse = np.asarray(rmse, dtype=float)
+    if rmse.ndim != 3 or rmse.shape[0] != N_JOINTS:
+        raise ValueError(f"rmse has shape {rmse.shape}: expected ({N_JOINTS}, milestones, folds)")
+    return rmse.mean(axis=(0, 2)), rmse.mean(axis=0).std(axis=1)
+
+
+def reached_label(statuses: Sequence[str]) -> str:
+    """``"k/n reached"`` for the walks' statuses."""
+    return f"{sum(s == 'reached' for s in statuses)}/{len(statuses)} reached"
+
+
+def _check_method(summaries: Sequence[Summary], method: str, table: str) -> None:
+    if not summaries:
+        raise ValueError(f"{table}: no {method} walks given: expected one summary per trial")
+    wrong = sorted({str(s.get("method")) for s in summaries} - {method})
+    if wrong:
+        raise ValueError(f"{table}: the {method} walks include method {wrong}: expected {method}")
+
+
+def _paper_column(values: Sequence[float], n: int) -> np.ndarray:
+    """The paper's per-trial ``values`` for trials 1..n (NaN past the paper's trials)."""
+    out = np.full(n, np.nan)
+    k = min(n, len(values))
+    out[:k] = values[:k]
+    return out
+
+
+# ----------------------------------------------------------------------------- Table 5
+
+
+def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
+    _check_method(summaries, method, "table5")
+    n = len(summaries)
+    values = {col: column_values(summaries, col) for col in TABLE5_VALUES}
+    statuses = [str(s.get("status")) for s in summaries]
+    trials = pd.DataFrame(
+        {
+            "method": method,
+            "trial": pd.Series(range(1, n + 1), dtype=object),
+            "epochs": summary_values(summaries, "epochs"),
+            "status": statuses,
+            **values,
+            "paper_D_cm": _paper_column(paper.TABLE5_D_CM[method], n),
+            "paper_T_s": _paper_column(paper.TABLE5_T_S[method], n),
+        }
+    )
+    numeric = [*TABLE5_VALUES]
+    mean = {
+        "method": method,
+        "trial": "mean",
+        "epochs": trials["epochs"].iloc[0],
+        "status": reached_label(statuses),
+        **trials[numeric].mean().to_dict(),
+        "paper_D_cm": paper.TABLE5_MEAN_D_CM[method],
+        "paper_T_s": paper.TABLE5_MEAN_T_S[method],
+    }
+    return pd.concat([trials, pd.DataFrame([mean])], ignore_index=True)
+
+
+def table5(cm: Sequence[Summary], pm: Sequence[Summary]) -> pd.DataFrame:
+    """Table 5: one row per (method, trial), then a ``mean`` row per method.
+
+    Columns: method, trial (1-based in the given order, or ``"mean"``), epochs (NaN for CM),
+    status (of the mean row: ``"k/n reached"``), D_cm, T_wall_s (wall time of the walk),
+    T_paced_s (simulated time + compute: the walk at real-time pacing, the comparable of the
+    paper's T), compute_s, physics_s, other_s, sim_time_s (s), cycles, plan_ms_median (ms),
+    and the paper's paper_D_cm and paper_T_s for that trial or mean. Rounded to 4 decimals;
+    the means are those of the unrounded trials, skipping NaN.
+    """
+    df = pd.concat([_table5_method(cm, "cm"), _table5_method(pm, "pm")], ignore_index=True)
+    return df.round(DIGITS)
+
+
+def mean_row(df: pd.DataFrame, method: str) -> pd.Series:
+    """The ``mean`` row of ``method`` in a :func:`table5`."""
+    rows = df[(df["trial"] == "mean") & (df["method"] == method)]
+    if len(rows) != 1:
+        raise ValueError(f"table has {len(rows)} mean rows for method {method!r}: expected 1")
+    return rows.iloc[0]
+
+
+def t_ratio(df: pd.DataFrame, column: str = "T_paced_s") -> float:
+    """CM mean over PM mean of a :func:`table5` time ``column`` (NaN when either is missing)."""
+    cm, pm = float(mean_row(df, "cm")[column]), float(mean_row(df, "pm")[column])
+    return cm / pm if pm else math.nan
+
+
+# ----------------------------------------------------------------------------- Table 6
+
+
+def table6(pm: Sequence[Summary]) -> pd.DataFrame:
+    """Table 6: per PM trial the pitch and roll extremes (rad) relative to the start orientation.
+
+    Columns: trial (1-based, or ``"extremes"``), status, pitch_max, pitch_min, roll_max,
+    roll_min (from the summaries' ``*_rel_*`` keys) and the paper's ``paper_<column>``. The
+    extremes row holds the largest maximum and the smallest minimum over the trials. Rounded to
+    5 decimals (the summaries' precision).
+    """
+    _check_method(pm, "pm", "table6")
+    n = len(pm)
+    values = {col: summary_values(pm, key) for col, key in TABLE6_KEYS.items()}
+    statuses = [str(s.get("status")) for s in pm]
+    trials = pd.DataFrame(
+        {
+            "trial": pd.Series(range(1, n + 1), dtype=object),
+            "status": statuses,
+            **values,
+            **{f"paper_{c}": _paper_column(paper.TABLE6[c], n) for c in TABLE6_KEYS},
+        }
+    )
+    extremes = {
+        "trial": "extremes",
+        "status": reached_label(statuses),
+        **{c: trials[c].max() if c.endswith("_max") else trials[c].min() for c in TABLE6_KEYS},
+        **{f"paper_{c}": paper.TABLE6_EXTREMES[c] for c in TABLE6_KEYS},
+    }
+    return pd.concat([trials, pd.DataFrame([extremes])], ignore_index=True).round(5)
+
+
+def extremes_row(df: pd.DataFrame) -> pd.Series:
+    """The ``extremes`` row of a :func:`table6`."""
+    rows = df[df["trial"] == "extremes"]
+    if len(rows) != 1:
+        raise ValueError(f"table6 has {len(rows)} extremes rows: expected 1")
+    return rows.iloc[0]
+
+
+# ----------------------------------------------------------------------------- Markdown
+
+
+def fmt(value: Any, digits: int = DIGITS) -> str:
+    """A table cell: numbers with ``digits`` decimals, None and NaN as ``n/a``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return MISSING
+    if isinstance(value, bool | str):
+        return str(value)
+    if isinstance(value, int | np.integer):
+        return str(value)
+    return f"{float(value):.{digits}f}"
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured Markdown table; every row must have ``len(header)`` cells.
+
+    Columns whose cells all parse as numbers (or are ``n/a``) are right-aligned.
+    """
+    width = len(header)
+    bad = [i for i, row in enumerate(rows) if len(row) != width]
+    if bad:
+        raise ValueError(f"markdown_table: rows {bad} do not have {width} cells like the header")
+
+    def numeric(cell: str) -> bool:
+        try:
+            float(cell)
+        except ValueError:
+            return cell == MISSING
+        return True
+
+    def escape(cell: str) -> str:
+        return str(cell).replace("|", "\\|")
+
+    right = [bool(rows) and all(numeric(row[c]) for row in rows) for c in range(width)]
+    lines = [
+        "| " + " | ".join(escape(h) for h in header) + " |",
+        "|" + "|".join("---:" if r else "---" for r in right) + "|",
+        *("| " + " | ".join(escape(c) for c in row) + " |" for row in rows),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def table5_markdown(df: pd.DataFrame) -> str:
+    """Table 5 in Markdown, CM and PM side by side as in the paper, then the CM/PM T ratio.
+
+    Per method: status, our D (cm), our wall and paced T (s), and the paper's D and T.
+    """
+    by_method = {m: df[df["method"] == m].set_index("trial") for m in ("cm", "pm")}
+    trials = sorted({t for part in by_method.values() for t in part.index if t != "mean"})
+    order = [*trials, "mean"]
+    cells = (
+        ("status", "status"),
+        ("D", "D_cm"),
+        ("T wall", "T_wall_s"),
+        ("T paced", "T_paced_s"),
+        ("paper D", "paper_D_cm"),
+        ("paper T", "paper_T_s"),
+    )
+    header = ["trial"] + [f"{m.upper()} {name}" for m in by_method for name, _ in cells]
+    aligned = {m: part.reindex(order) for m, part in by_method.items()}
+    rows = [
+        [str(t)] + [fmt(aligned[m].at[t, col]) for m in by_method for _, col in cells]
+        for t in order
+    ]
+    wall, paced = t_ratio(df, "T_wall_s"), t_ratio(df, "T_paced_s")
+    return (
+        "D in cm, T in s. T wall: wall-clock time of our walk; T paced: simulated time plus "
+        "planning or inference time, the walk at real-time pacing (the paper's T was measured "
+        "in Gazebo at real time).\n\n"
+        + markdown_table(header, rows)
+        + f"\nCM/PM ratio of mean T: wall {fmt(wall, 3)}, paced {fmt(paced, 3)}; "
+        f"paper {paper.CM_PM_T_RATIO:.2f} "
+        f"({paper.TABLE5_MEAN_T_S['cm']:g} / {paper.TABLE5_MEAN_T_S['pm']:g} s).\n"
+    )
+
+
+def table6_markdown(df: pd.DataFrame) -> str:
+    """Table 6 in Markdown: our relative pitch and roll extremes (rad) and the paper's."""
+    names = [c.replace("_", " ") for c in TABLE6_KEYS]
+    header = ["trial", "status", *names, *(f"paper {n}" for n in names)]
+    columns = [*TABLE6_KEYS, *(f"paper_{c}" for c in TABLE6_KEYS)]
+    rows = [
+        [str(row["trial"]), str(row["status"]), *(fmt(row[c]) for c in columns)]
+        for _, row in df.iterrows()
+    ]
+    return (
+        "PM walks; pitch and roll in rad relative to the orientation the walk started from.\n\n"
+        + markdown_table(header, rows)
+    )
+
+
+def write_table(
+    df: pd.DataFrame,
+    csv_path: str | os.PathLike[str],
+    md_text: str,
+    md_path: str | os.PathLike[str],
+) -> None:
+    """Write a table as CSV (NaN as an empty field) and its Markdown, each atomically."""
+    write_text(csv_path, df.to_csv(index=False))
+    write_text(md_path, md_text if md_text.endswith("\n") else md_text + "\n")
+
+
+# ----------------------------------------------------------------------------- walk groups
+
+
+def walk_stats(summaries: Sequence[Summary]) -> dict[str, float]:
+    """Aggregates of a group of walks: ``walks``, ``reached``, ``success`` (fraction), mean
+    ``D_cm``, ``T_wall_s`` and ``T_paced_s`` over all walks (NaN skipped), and
+    ``plan_ms_median``, the median over walks of each walk's median compute per cycle (ms)."""
+    means = {
+        col: float(finite_stats(column_values(summaries, col))["mean"])
+        for col in ("D_cm", "T_wall_s", "T_paced_s")
+    }
+    plan = summary_values(summaries, "plan_ms_median")
+    plan = plan[np.isfinite(plan)]
+    reached = sum(s.get("status") == "reached" for s in summaries)
+    return {
+        "walks": len(summaries),
+        "reached": reached,
+        "success": reached / len(summaries) if summaries else math.nan,
+        **means,
+        "plan_ms_median": float(np.median(plan)) if plan.size else math.nan,
+    }
+
+
+def walks_markdown(groups: Mapping[str, Sequence[Summary]]) -> str:
+    """One Markdown row of :func:`walk_stats` per labelled group of walks."""
+    header = [
+        "walks",
+        "n",
+        "reached",
+        "mean D (cm)",
+        "mean T wall (s)",
+        "mean T paced (s)",
+        "compute per cycle (ms)",
+    ]
+    rows = []
+    for label, summaries in groups.items():
+        st = walk_stats(summaries)
+        success = f"{st['reached']} ({fmt(100 * st['success'], 0)}%)" if st["walks"] else MISSING
+        rows.append(
+            [
+                label,
+                str(st["walks"]),
+                success,
+                *(fmt(st[c]) for c in ("D_cm", "T_wall_s", "T_paced_s")),
+                fmt(st["plan_ms_median"], 1),
+            ]
+        )
+    return markdown_table(header, rows)

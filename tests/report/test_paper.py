@@ -1,0 +1,31 @@
+"""The paper's constants agree with themselves as printed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from paperrepro.report import paper
+
+
+@pytest.mark.parametrize("method", ["cm", "pm"])
+def test_table5_means_are_the_means_of_the_printed_trials(method):
+    assert np.mean(paper.TABLE5_D_CM[method]) == pytest.approx(
+        paper.TABLE5_MEAN_D_CM[method], abs=1e-4
+    )
+    assert np.mean(paper.TABLE5_T_S[method]) == pytest.approx(
+        paper.TABLE5_MEAN_T_S[method], abs=1e-4
+    )
+    assert len(paper.TABLE5_D_CM[method]) == len(paper.TABLE5_T_S[method]) == paper.TRIALS
+
+
+def test_ratio_and_table6_extremes():
+    assert paper.CM_PM_T_RATIO == pytest.approx(2.0632, abs=1e-4)
+    assert dict(paper.TABLE6_EXTREMES) == {
+        "pitch_max": 0.0554,
+        "pitch_min": -0.0356,
+        "roll_max": 0.0260,
+        "roll_min": -0.0433,
+    }
+    assert paper.BEST_EPOCHS in paper.EPOCHS
+    assert paper.CYCLES / paper.RUNS == pytest.approx(6.27)

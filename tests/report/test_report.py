@@ -1,0 +1,200 @@
+"""The report: the verdict rule, the comparison rows and what the page must contain."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from paperrepro.report import paper
+from paperrepro.report.report import (
+    Comparison,
+    FigureLinks,
+    ReportInputs,
+    best_milestone,
+    build_report,
+    comparisons,
+    judge,
+    tolerance_statement,
+    verdict,
+    write_report,
+)
+from paperrepro.report.tables import table5, table6
+
+FIGURES = FigureLinks(
+    fig3="figures/fig3.png",
+    fig6="figures/fig6.png",
+    fig7="figures/fig7.png",
+    fig8="figures/fig8.png",
+    fig9="figures/fig9.png",
+    gif="figures/walk.gif",
+)
+
+
+@pytest.mark.parametrize(
+    ("ours", "paper_value", "expected"),
+    [
+        (12.0, 8.0, "match"),  # at the upper boundary
+        (4.0, 8.0, "match"),  # at the lower boundary
+        (12.0001, 8.0, "differs"),
+        (3.9999, 8.0, "differs"),
+        (7.9738 * 1.5, 7.9738, "match"),  # the boundary through floating-point rounding
+        (-0.06, -0.04, "match"),  # negative paper values: |paper| sets the bound
+        (-0.0601, -0.04, "differs"),
+        (None, 8.0, "n/a"),
+        (math.nan, 8.0, "n/a"),
+        (math.inf, 8.0, "n/a"),
+    ],
+)
+def test_verdict(ours, paper_value, expected):
+    assert verdict(ours, paper_value, 0.5) == expected
+
+
+def test_judge_rules():
+    assert judge(Comparison("e", 5000, 5000, rule="exact"), 0.5) == "match"
+    assert judge(Comparison("e", 5000, 2500, rule="exact"), 0.5) == "differs"  # 50%, still not
+    assert judge(Comparison("e", 5000, None, rule="exact"), 0.5) == "n/a"
+    assert judge(Comparison("w", 189.782, 20.0, rule="reference"), 0.5) == "not judged"
+    assert judge(Comparison("d", 10.0, 10.0), 0.0) == "match"
+
+
+def test_best_milestone_skips_nan():
+    values = np.array([[0.1, 0.12], [np.nan, 0.05], [np.nan, np.nan]])
+    assert best_milestone([100, 500, 1000], values) == (500, 0.05)
+    assert best_milestone([100], np.full((1, 3), np.nan)) == (None, None)
+
+
+@pytest.fixture
+def inputs(summary):
+    epochs = (50, 200, 5000)
+    cm = [
+        summary("cm", i, D_m=d, sim_time_s=28.0, compute_s=4.0)
+        for i, d in enumerate([0.08, 0.10, 0.12])
+    ]
+    pm_walks = [
+        [summary("pm", i, epochs=e, D_m=d, sim_time_s=s, compute_s=0.1) for i in range(3)]
+        for e, d, s in ((50, 0.20, 40.0), (200, 0.06, 24.0), (5000, 0.07, 30.0))
+    ]
+    rmse = np.full((12, 3, 4), 0.01)
+    rmse[:, -1] = 0.006
+    heldout_cm = [summary("cm", i, plan_ms_median=500.0) for i in range(3)]
+    heldout_pm = [
+        summary("pm", 0, plan_ms_median=9.0),
+        summary("pm", 1, plan_ms_median=10.0),
+        summary("pm", 2, status="fell", plan_ms_median=11.0),
+    ]
+    return ReportInputs(
+        exp="tiny",
+        profile="tiny",
+        relative_tolerance=0.5,
+        dataset={
+            "runs": 200,
+            "runs_by_status": {"reached": 200},
+            "iterations": 5164,
+            "cycles_kept": 1291,
+            "cycles_dropped": 0,
+            "paper": {"runs": 400, "cycles": 2508},
+        },
+        epochs=epochs,
+        rmse=rmse,
+        table5=table5(cm, pm_walks[2]),
+        table6=table6(pm_walks[2]),
+        pm_walks=pm_walks,
+        cm_walks=cm,
+        heldout_cm=heldout_cm,
+        heldout_pm=heldout_pm,
+        table5_epochs=5000,
+        figures=FIGURES,
+        decisions_link="../../docs/decisions.md",
+    )
+
+
+def rows_by_quantity(inputs) -> dict[str, Comparison]:
+    return {row.quantity: row for row in comparisons(inputs)}
+
+
+def test_comparisons_take_our_numbers(inputs):
+    rows = rows_by_quantity(inputs)
+    assert rows["Dataset: cycles"].ours == 1291
+    assert rows["Fig. 6: held-out RMSE at saturation (rad)"].ours == pytest.approx(0.006)
+    assert rows["Table 5: CM mean D (cm)"].ours == pytest.approx(10.0)
+    assert rows["Table 5: CM mean T, paced (s)"].ours == pytest.approx(32.0)
+    assert rows["Table 5: PM mean T, paced (s)"].ours == pytest.approx(30.1)
+    assert rows["Table 5: CM/PM ratio of mean T, paced"].ours == pytest.approx(32.0 / 30.1)
+    assert rows["Table 6: pitch max, largest of the trials (rad)"].ours == 0.044
+    assert rows["Fig. 7: best epochs (least mean D)"].ours == 200
+    assert rows["Fig. 7: mean D at the best epochs (cm)"].ours == pytest.approx(6.0)
+    assert rows["Fig. 8: mean T paced at the best epochs (s)"].ours == pytest.approx(24.1)
+    verdicts = {q: judge(r, 0.5) for q, r in rows.items()}
+    assert verdicts["Table 5: CM mean D (cm)"] == "match"  # 10.0 vs 7.9738
+    assert verdicts["Table 5: CM mean T, paced (s)"] == "differs"  # 32 vs 189.782
+    assert verdicts["Table 5: CM mean T, wall (s)"] == "not judged"
+    assert verdicts["Fig. 7: best epochs (least mean D)"] == "differs"
+    assert verdicts["Dataset: cycles"] == "match"  # 1291 vs 2508: within 50%
+
+
+def test_best_epochs_are_not_judged_without_the_papers_milestone(inputs):
+    fewer = dataclasses.replace(
+        inputs,
+        epochs=(50, 200),
+        rmse=inputs.rmse[:, :2],
+        pm_walks=inputs.pm_walks[:2],
+        table5_epochs=200,
+    )
+    row = rows_by_quantity(fewer)["Fig. 7: best epochs (least mean D)"]
+    assert (row.rule, judge(row, 0.5)) == ("reference", "not judged")
+    assert "5000 not among them" in row.note
+
+
+def test_inputs_are_checked(inputs):
+    with pytest.raises(ValueError, match=r"rmse has shape \(12, 2, 4\): expected \(12, 3, folds\)"):
+        dataclasses.replace(inputs, rmse=inputs.rmse[:, :2])
+    with pytest.raises(ValueError, match="table5_epochs 100"):
+        dataclasses.replace(inputs, table5_epochs=100)
+
+
+def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path):
+    text = build_report(inputs)
+    assert tolerance_statement(0.5) in text
+    assert "`|ours - paper| <= 0.5 * |paper|`" in text
+    for value in (*paper.TABLE5_MEAN_D_CM.values(), *paper.TABLE5_MEAN_T_S.values()):
+        assert f"{value:g}" in text, value
+    for value in ("2508", "0.005", "2.06", "7.197", "91.986", "0.0554", "-0.0433"):
+        assert value in text, value
+    for link in dataclasses.astuple(FIGURES):
+        assert f"]({link})" in text, link
+    assert "](../../docs/decisions.md)" in text
+    # Table 5 and 6 embedded, with the comparison table's verdicts.
+    assert "| mean | 3/3 reached | 10.0000 |" in text
+    assert "| extremes |" in text
+    assert "| Table 5: CM mean D (cm) | 7.9738 | 10 | +2.026 (x1.25) | match |" in text
+    # Held-out: success rate and compute ratio.
+    assert "| PM 5000 epochs | 3 | 2 (67%) |" in text
+    assert "CM/PM = 50.0" in text
+    path = tmp_path / "report.md"
+    write_report(path, text)
+    assert path.read_text() == text
+
+
+def test_report_with_failed_walks(inputs, summary):
+    failed = [
+        summary(
+            "pm", i, D_m=None, sim_time_s=None, compute_s=None, status="failed", plan_ms_median=None
+        )
+        for i in range(3)
+    ]
+    worse = dataclasses.replace(
+        inputs,
+        pm_walks=[failed, failed, failed],
+        table5=table5(inputs.cm_walks, failed),
+        table6=table6(failed),
+        heldout_pm=failed,
+    )
+    text = build_report(worse)
+    rows = rows_by_quantity(worse)
+    assert judge(rows["Table 5: PM mean D (cm)"], 0.5) == "n/a"
+    assert judge(rows["Fig. 7: best epochs (least mean D)"], 0.5) == "n/a"
+    assert "| Table 5: PM mean D (cm) | 7.1972 | n/a | n/a | n/a |" in text
+    assert "CM/PM = n/a" in text

@@ -1,0 +1,176 @@
+"""Tables 5 and 6 from hand-built summaries: means, paper columns, NaN, Markdown, files."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from paperrepro.report import paper
+from paperrepro.report.tables import (
+    finite_stats,
+    markdown_table,
+    mean_row,
+    milestone_matrix,
+    t_ratio,
+    table5,
+    table5_markdown,
+    table6,
+    table6_markdown,
+    walk_stats,
+    walks_markdown,
+    write_table,
+)
+
+
+def cell_counts(markdown: str) -> list[int]:
+    """The number of cells of every table line (unescaped pipes less one)."""
+    lines = [line for line in markdown.splitlines() if line.startswith("|")]
+    return [line.replace("\\|", "").count("|") - 1 for line in lines]
+
+
+@pytest.fixture
+def walks(summary):
+    cm = [
+        summary("cm", 0, D_m=0.08, sim_time_s=28.0, compute_s=4.0),
+        summary("cm", 1, D_m=0.10, sim_time_s=32.0, compute_s=6.0, status="time_limit"),
+        summary("cm", 2, D_m=0.12, sim_time_s=36.0, compute_s=5.0),
+    ]
+    pm = [
+        summary("pm", i, D_m=d, sim_time_s=s, compute_s=0.1)
+        for i, (d, s) in enumerate(
+            [(0.05, 16.0), (0.07, 20.0), (0.06, 20.0), (0.09, 24.0), (0.08, 20.0), (0.04, 20.0)]
+        )
+    ]
+    return cm, pm
+
+
+def test_table5_means_are_the_means_of_the_trials(walks):
+    df = table5(*walks)
+    assert list(df["trial"]) == [1, 2, 3, "mean", 1, 2, 3, 4, 5, 6, "mean"]
+    cm = mean_row(df, "cm")
+    assert cm["D_cm"] == pytest.approx(10.0)
+    assert cm["T_paced_s"] == pytest.approx((32 + 38 + 41) / 3, abs=1e-4)
+    assert cm["status"] == "2/3 reached"
+    for method in ("cm", "pm"):
+        trials = df[(df["method"] == method) & (df["trial"] != "mean")]
+        numeric = ["D_cm", "T_wall_s", "T_paced_s", "compute_s", "sim_time_s", "cycles"]
+        mean = mean_row(df, method)[numeric].astype(float)
+        np.testing.assert_allclose(mean, trials[numeric].astype(float).mean(), atol=1e-4)
+    assert mean_row(df, "pm")["D_cm"] == pytest.approx(6.5)
+    assert t_ratio(df, "T_paced_s") == pytest.approx(37.0 / 20.1, abs=1e-3)
+
+
+def test_table5_holds_the_papers_numbers_beside_ours(walks):
+    df = table5(*walks)
+    cm = df[(df["method"] == "cm") & (df["trial"] != "mean")]
+    pm = df[(df["method"] == "pm") & (df["trial"] != "mean")]
+    assert list(cm["paper_D_cm"]) == [9.2522, 1.0878, 10.4994]
+    assert list(cm["paper_T_s"]) == [169.756, 273.166, 173.572]
+    assert list(pm["paper_D_cm"])[:5] == list(paper.TABLE5_D_CM["pm"])
+    assert math.isnan(pm["paper_T_s"].iloc[5])  # a sixth trial has no paper value
+    assert mean_row(df, "cm")["paper_T_s"] == 189.782
+    assert mean_row(df, "pm")["paper_D_cm"] == 7.1972
+    assert set(pm["epochs"]) == {5000} and cm["epochs"].isna().all()
+
+
+def test_table5_none_becomes_nan_and_means_skip_it(summary):
+    cm = [summary("cm", 0, D_m=0.1), summary("cm", 1, D_m=None, sim_time_s=None, status="failed")]
+    pm = [summary("pm", 0, D_m=0.05)]
+    df = table5(cm, pm)
+    assert math.isnan(df.loc[1, "D_cm"]) and math.isnan(df.loc[1, "T_paced_s"])
+    assert mean_row(df, "cm")["D_cm"] == pytest.approx(10.0)
+    assert mean_row(df, "cm")["T_wall_s"] == pytest.approx(5.0)  # both walls known
+    markdown = table5_markdown(df)
+    assert "n/a" in markdown
+
+
+def test_table5_rejects_wrong_or_missing_walks(summary):
+    with pytest.raises(ValueError, match="method"):
+        table5([summary("pm")], [summary("pm")])
+    with pytest.raises(ValueError, match="no cm walks"):
+        table5([], [summary("pm")])
+
+
+def test_table6_takes_the_relative_extremes(summary):
+    pm = [
+        summary(
+            "pm", 0, pitch_rel_max=0.05, pitch_rel_min=-0.02, roll_rel_max=0.01, roll_rel_min=-0.03
+        ),
+        summary(
+            "pm", 1, pitch_rel_max=0.03, pitch_rel_min=-0.04, roll_rel_max=0.02, roll_rel_min=None
+        ),
+    ]
+    df = table6(pm)
+    assert list(df["pitch_max"][:2]) == [0.05, 0.03]  # not the absolute 0.54
+    assert list(df["roll_min"][:1]) == [-0.03] and math.isnan(df["roll_min"][1])
+    extremes = df.iloc[-1]
+    assert extremes["trial"] == "extremes"
+    assert (extremes["pitch_max"], extremes["pitch_min"]) == (0.05, -0.04)
+    assert (extremes["roll_max"], extremes["roll_min"]) == (0.02, -0.03)
+    assert list(df["paper_pitch_max"][:2]) == [0.0468, 0.0466]
+    assert extremes["paper_roll_min"] == -0.0433 and extremes["paper_pitch_max"] == 0.0554
+    with pytest.raises(ValueError, match="method"):
+        table6([summary("cm")])
+
+
+def test_markdown_tables_have_consistent_columns(walks):
+    cm, pm = walks
+    for text in (
+        table5_markdown(table5(cm, pm)),
+        table6_markdown(table6(pm)),
+        walks_markdown({"CM": cm, "PM": pm, "none": []}),
+    ):
+        counts = cell_counts(text)
+        assert len(counts) >= 3 and len(set(counts)) == 1, counts
+    t5 = table5_markdown(table5(cm, pm))
+    assert cell_counts(t5)[0] == 13
+    assert "| mean | 2/3 reached | 10.0000 |" in t5
+    assert "paper 2.06" in t5 and f"paced {37.0 / 20.1:.3f}" in t5
+    assert "| 6 | n/a | n/a |" in t5  # PM has a trial CM has not
+
+
+def test_markdown_table_escapes_and_checks():
+    text = markdown_table(["a", "b"], [["x|y", "1.5"], ["z", "n/a"]])
+    assert text.splitlines()[1] == "|---|---:|"
+    assert cell_counts(text) == [2, 2, 2, 2]
+    with pytest.raises(ValueError, match="rows \\[1\\]"):
+        markdown_table(["a", "b"], [["1", "2"], ["3"]])
+
+
+def test_walk_stats_and_milestone_matrix(summary):
+    group = [
+        summary("pm", 0, D_m=0.1, plan_ms_median=9.0),
+        summary("pm", 1, D_m=None, status="fell", plan_ms_median=11.0),
+        summary("pm", 2, D_m=0.2, plan_ms_median=None),
+    ]
+    stats = walk_stats(group)
+    assert (stats["walks"], stats["reached"]) == (3, 2)
+    assert stats["success"] == pytest.approx(2 / 3)
+    assert stats["D_cm"] == pytest.approx(15.0)
+    assert stats["plan_ms_median"] == pytest.approx(10.0)
+    assert math.isnan(walk_stats([])["D_cm"])
+    matrix = milestone_matrix([group, group[:1]], "D_m")
+    np.testing.assert_array_equal(matrix, [[0.1, np.nan, 0.2], [0.1, np.nan, np.nan]])
+
+
+def test_finite_stats_without_warnings():
+    values = np.array([[1.0, np.nan, 3.0], [np.nan, np.nan, np.nan]])
+    stats = finite_stats(values, axis=1)
+    np.testing.assert_array_equal(stats["mean"], [2.0, np.nan])
+    np.testing.assert_array_equal(stats["min"], [1.0, np.nan])
+    np.testing.assert_array_equal(stats["max"], [3.0, np.nan])
+    np.testing.assert_array_equal(stats["count"], [2, 0])
+    assert math.isnan(finite_stats(np.zeros(0))["mean"])
+
+
+def test_write_table_round_trips(walks, tmp_path):
+    df = table5(*walks)
+    write_table(df, tmp_path / "t" / "table5.csv", "# T5", tmp_path / "t" / "table5.md")
+    back = pd.read_csv(io.StringIO((tmp_path / "t" / "table5.csv").read_text()))
+    assert list(back.columns) == list(df.columns)
+    np.testing.assert_allclose(back["D_cm"], df["D_cm"].astype(float))
+    assert (tmp_path / "t" / "table5.md").read_text() == "# T5\n"

@@ -1,0 +1,140 @@
+"""Evaluation walks: seeded perturbations, held-out pairs, records, and PM in real PyBullet."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from paperrepro.config import ConfigError, compose
+from paperrepro.planning.gait import nominal_stance
+from paperrepro.robot.urdf import write_urdf
+from paperrepro.sim.evaluation import (
+    NoisyTargets,
+    heldout_pairs,
+    make_policy,
+    perturbation,
+    perturbed_walk,
+    run_walks,
+)
+from paperrepro.sim.records import WalkRecordError, load_walk
+from paperrepro.sim.walker import STATUSES, CycleCommand
+
+
+def test_trial_perturbations_are_seeded_shared_and_distinct(cfg) -> None:
+    a, b = perturbation(cfg, "trials", 0), perturbation(cfg, "trials", 0)
+    np.testing.assert_array_equal(a.start_offset, b.start_offset)
+    np.testing.assert_array_equal(a.joint_offsets, b.joint_offsets)
+    other = perturbation(cfg, "trials", 1)
+    assert not np.allclose(a.start_offset, other.start_offset)
+    heldout = perturbation(cfg, "heldout", 0)
+    assert not np.allclose(a.joint_offsets, heldout.joint_offsets)
+    # The configured spreads: 200 draws of the 12 joint offsets have sd near 0.01 rad.
+    offsets = np.array([perturbation(cfg, "trials", t).joint_offsets for t in range(200)])
+    assert offsets.std() == pytest.approx(cfg.eval.jitter_joints, rel=0.1)
+    still = compose(["eval.jitter_xy=0", "eval.jitter_joints=0"])
+    assert not perturbation(still, "trials", 3).start_offset.any()
+
+
+def test_noisy_targets_add_the_configured_noise_and_keep_the_rest() -> None:
+    targets = np.zeros((240, 12))
+    stance = np.ones((240, 4), dtype=bool)
+
+    def policy(state, goal):
+        return CycleCommand(targets, stance, 0.25)
+
+    noisy = NoisyTargets(policy, 0.002, (0, 0, 4))(None, np.zeros(2))
+    assert noisy.targets.std() == pytest.approx(0.002, rel=0.05)
+    assert noisy.stance is stance and noisy.compute_s == 0.25
+    again = NoisyTargets(policy, 0.002, (0, 0, 4))(None, np.zeros(2))
+    np.testing.assert_array_equal(noisy.targets, again.targets)
+    assert NoisyTargets(policy, 0.0, (0, 0, 4))(None, None).targets is targets
+
+
+def test_heldout_pairs_are_not_training_runs(cfg) -> None:
+    pairs = heldout_pairs(cfg)
+    assert pairs.shape == (cfg.eval.heldout_pairs, 2, 2)
+    distance = np.hypot(*(pairs[:, 1] - pairs[:, 0]).T)
+    assert np.all((distance >= cfg.datagen.min_distance) & (distance <= cfg.datagen.max_distance))
+    with pytest.raises(ConfigError, match=r"^eval.heldout_seed=0: expected a seed other than"):
+        compose(["eval.heldout_seed=0"])
+
+
+def test_cm_trials_are_recorded_and_repeat_exactly(tmp_path: Path) -> None:
+    cfg = compose(["eval.trials=2"])
+    urdf = tmp_path / "robot.urdf"
+    write_urdf(cfg.robot, urdf)
+    paths = [tmp_path / "a1.npz", tmp_path / "a2.npz"]
+    summaries = run_walks(cfg, "cm", "trials", urdf, paths)
+    assert [s["status"] for s in summaries] == ["reached", "reached"]
+    assert [s["index"] for s in summaries] == [1, 2] and summaries[0]["method"] == "cm"
+    record = load_walk(paths[0])
+    n = len(record.t_s)
+    assert record.commanded.shape == record.measured.shape == (n, 12)
+    assert record.base_pose.shape == (n, 6)
+    assert record.cycle_start.tolist() == list(range(0, n, 240))  # whole cycles of 240
+    assert np.abs(record.measured - record.commanded).max() < 0.05  # the motors track
+    assert record.summary["T_paced_s"] == pytest.approx(
+        record.summary["sim_time_s"] + record.summary["compute_s"], abs=1e-3
+    )
+    # Two trials differ; the same trial again is identical (timings aside).
+    first, second = load_walk(paths[0]), load_walk(paths[1])
+    assert not np.allclose(first.base_pose[:, :2], second.base_pose[:, :2][: len(first.t_s)])
+    again = run_walks(cfg, "cm", "trials", urdf, [tmp_path / "b1.npz", tmp_path / "b2.npz"])
+    np.testing.assert_array_equal(load_walk(tmp_path / "b1.npz").measured, first.measured)
+    timing = {"T_s", "compute_s", "physics_s", "other_s", "T_paced_s", "plan_ms_median"}
+    strip = [{k: v for k, v in s.items() if k not in timing} for s in (summaries[0], again[0])]
+    assert strip[0] == strip[1]
+
+
+def test_a_damaged_walk_record_is_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / "w.npz"
+    bad.write_bytes(b"garbage")
+    with pytest.raises(WalkRecordError, match=r"w.npz: not a readable walk record"):
+        load_walk(bad)
+    with pytest.raises(WalkRecordError, match=r"no such walk record"):
+        load_walk(tmp_path / "none.npz")
+
+
+def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path: Path) -> None:
+    from paperrepro.config import load_config
+
+    cfg = load_config(tiny_results / "config.yaml")
+    policy = make_policy(cfg, "pm", tiny_results / "models", 4)
+    urdf = tiny_results / "robot" / "robot.urdf"
+    result = perturbed_walk(cfg, policy, urdf, np.array([0.0, 0.0]), np.array([0.0, -0.25]), None)
+    assert result.status in STATUSES and result.cycles
+    for cycle in result.cycles:  # each cycle's targets are the models' output for its (S, G)
+        expected = policy.models.cycle(cycle.start.base_pos[:2], result.goal)
+        np.testing.assert_array_equal(cycle.command.targets, expected)
+        assert cycle.command.compute_s < 0.05
+    assert result.cycles[0].command.targets.shape == (240, 12)
+    assert np.isfinite(result.distance_m)
+    assert nominal_stance(cfg).angles.shape == (12,)
+
+
+def test_walk_command_pm_with_a_missing_model_is_one_line(tmp_path: Path) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "paperrepro.walk", "method=pm", f"models={tmp_path}"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 2
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("paperrepro.walk: joint 0 (leg1_coxa): no model file ")
+    assert "joint0/epochs200/fold0.keras" in last
+
+
+def test_walk_command_pm_prints_the_walks_json(tiny_results: Path) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "paperrepro.walk", "method=pm", "profile=tiny", "epochs=4",
+         f"models={tiny_results / 'models'}", "trial=1"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    summary = json.loads(run.stdout.strip().splitlines()[-1])
+    assert summary["method"] == "pm" and summary["epochs"] == 4
+    assert summary["status"] in STATUSES and summary["cycles"] >= 1

@@ -1,0 +1,102 @@
+# The paper's outputs (Section 6): Tables 5-6, Figures 7-9, the PM walk's animation, and the
+# reproduction report that puts every number of the paper beside ours.
+
+
+rule tables:
+    input:
+        cm=cm_trials(),
+        pm=pm_trials(PM_EPOCHS),
+    output:
+        table5=report(f"{OUT}/tables/table5.csv", category="Walking", caption="../report/table5.rst"),
+        table5_md=f"{OUT}/tables/table5.md",
+        table6=report(f"{OUT}/tables/table6.csv", category="Walking", caption="../report/table6.rst"),
+        table6_md=f"{OUT}/tables/table6.md",
+    log:
+        f"{OUT}/logs/tables.log",
+    script:
+        "../scripts/tables.py"
+
+
+rule fig7_fig8:
+    input:
+        cm=cm_trials(),
+        pm=[path for e in EPOCHS for path in pm_trials(e)],
+    output:
+        fig7=report(f"{OUT}/figures/fig7.png", category="Walking", caption="../report/fig7.rst"),
+        fig8=report(f"{OUT}/figures/fig8.png", category="Walking", caption="../report/fig8.rst"),
+    params:
+        epochs=EPOCHS,
+        trials=CFG.eval.trials,
+        dpi=CFG.report.dpi,
+    log:
+        f"{OUT}/logs/fig7_fig8.log",
+    script:
+        "../scripts/fig7_fig8.py"
+
+
+rule fig9:
+    input:
+        cm=cm_trials()[0],
+        pm=pm_trials(PM_EPOCHS)[0],
+    output:
+        figure=report(f"{OUT}/figures/fig9.png", category="Walking", caption="../report/fig9.rst"),
+    params:
+        control_rate_hz=CFG.planner.gait.control_rate_hz,
+        dpi=CFG.report.dpi,
+    log:
+        f"{OUT}/logs/fig9.log",
+    script:
+        "../scripts/fig9.py"
+
+
+rule gif:
+    input:
+        urdf=rules.robot.output.urdf,
+        walk=pm_trials(PM_EPOCHS)[0],
+    output:
+        gif=report(f"{OUT}/figures/pm_walk.gif", category="Walking", caption="../report/gif.rst"),
+    params:
+        control_rate_hz=CFG.planner.gait.control_rate_hz,
+        fps=CFG.report.gif_fps,
+        width=CFG.report.gif_width,
+        height=CFG.report.gif_height,
+    log:
+        f"{OUT}/logs/gif.log",
+    benchmark:
+        f"{OUT}/benchmarks/gif.tsv"
+    script:
+        "../scripts/gif.py"
+
+
+rule report:
+    input:
+        dataset=rules.clean_dataset.output.summary,
+        metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
+        cm=cm_trials(),
+        pm=[path for e in EPOCHS for path in pm_trials(e)],
+        heldout_cm=heldout("cm"),
+        heldout_pm=heldout("pm"),
+        table5=rules.tables.output.table5,
+        table6=rules.tables.output.table6,
+        figures=[
+            rules.fig3.output.figure,
+            rules.fig6.output.figure,
+            rules.fig7_fig8.output.fig7,
+            rules.fig7_fig8.output.fig8,
+            rules.fig9.output.figure,
+            rules.gif.output.gif,
+        ],
+    output:
+        report=f"{OUT}/report.md",
+    params:
+        exp=CFG.exp,
+        profile=CFG.profile,
+        tolerance=CFG.report.relative_tolerance,
+        epochs=EPOCHS,
+        trials=CFG.eval.trials,
+        table5_epochs=PM_EPOCHS,
+        decisions=str(Path(workflow.basedir) / "docs" / "decisions.md"),
+    log:
+        f"{OUT}/logs/report.log",
+    script:
+        "../scripts/report.py"

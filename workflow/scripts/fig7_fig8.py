@@ -1,0 +1,34 @@
+"""Figures 7 and 8: PM's mean D and T against epochs, CM as the reference."""
+
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from snakemake.script import snakemake
+
+sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
+
+from paperrepro.report.figures import fig7_distance_vs_epochs, fig8_time_vs_epochs  # noqa: E402
+from paperrepro.report.tables import milestone_matrix, summary_values  # noqa: E402
+from paperrepro.sim.records import load_summaries  # noqa: E402
+
+p = snakemake.params
+cm = load_summaries(snakemake.input.cm)
+pm = load_summaries(snakemake.input.pm)  # milestone-major, trials inside
+per_milestone = [pm[k * p.trials : (k + 1) * p.trials] for k in range(len(p.epochs))]
+fig7_distance_vs_epochs(
+    p.epochs,
+    milestone_matrix(per_milestone, "D_m"),
+    summary_values(cm, "D_m"),
+    snakemake.output.fig7,
+    p.dpi,
+)
+fig8_time_vs_epochs(
+    p.epochs,
+    milestone_matrix(per_milestone, "T_s"),
+    milestone_matrix(per_milestone, "T_paced_s"),
+    summary_values(cm, "T_s"),
+    summary_values(cm, "T_paced_s"),
+    snakemake.output.fig8,
+    p.dpi,
+)

@@ -1,0 +1,53 @@
+"""The reproduction report (results/{exp}/report.md): the paper's numbers beside ours."""
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from snakemake.script import snakemake
+
+sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
+
+import numpy as np  # noqa: E402
+
+from paperrepro.report.report import FigureLinks, ReportInputs, build_report, write_report  # noqa: E402
+from paperrepro.report.tables import table5, table6  # noqa: E402
+from paperrepro.sim.records import load_summaries  # noqa: E402
+
+p, i = snakemake.params, snakemake.input
+here = Path(snakemake.output.report).parent
+
+
+def link(path: str) -> str:
+    return os.path.relpath(path, here)
+
+
+epochs = list(p.epochs)
+metrics = [json.loads(Path(m).read_text()) for m in i.metrics]
+rmse = np.array([[f["test_rmse_rad"] for f in m["folds"]] for m in metrics])
+rmse = rmse.reshape(-1, len(epochs), rmse.shape[-1])  # expand order: joint, then epochs
+cm = load_summaries(i.cm)
+pm = load_summaries(i.pm)
+pm_walks = [pm[k * p.trials : (k + 1) * p.trials] for k in range(len(epochs))]
+table5_pm = pm_walks[epochs.index(p.table5_epochs)]
+inputs = ReportInputs(
+    exp=p.exp,
+    profile=p.profile,
+    relative_tolerance=p.tolerance,
+    dataset=json.loads(Path(i.dataset).read_text()),
+    epochs=epochs,
+    rmse=rmse,
+    table5=table5(cm, table5_pm),
+    table6=table6(table5_pm),
+    pm_walks=pm_walks,
+    cm_walks=cm,
+    heldout_cm=load_summaries(i.heldout_cm),
+    heldout_pm=load_summaries(i.heldout_pm),
+    table5_epochs=p.table5_epochs,
+    figures=FigureLinks(*[link(f) for f in i.figures]),
+    decisions_link=link(p.decisions),
+)
+write_report(snakemake.output.report, build_report(inputs))

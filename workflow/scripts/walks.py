@@ -1,0 +1,29 @@
+"""Walk one group of evaluation walks (results/{exp}/walks/...), one record per walk."""
+
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from snakemake.script import snakemake
+
+sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
+
+from paperrepro.learning.backend import configure  # noqa: E402
+
+configure(snakemake.params.backend, snakemake.threads)  # before anything imports Keras
+
+from paperrepro.config import EvalSetup, build  # noqa: E402
+from paperrepro.sim.evaluation import run_walks  # noqa: E402
+
+summaries = run_walks(
+    build(EvalSetup, snakemake.params.setup),
+    snakemake.params.method,
+    snakemake.params.walk_set,
+    snakemake.input.urdf,
+    snakemake.output.walks,
+    models_dir=snakemake.params.get("models"),
+    epochs=snakemake.params.epochs,
+    log=lambda line: print(line, file=sys.stderr, flush=True),
+)
+reached = sum(s["status"] == "reached" for s in summaries)
+print(f"{reached}/{len(summaries)} walks reached the goal", file=sys.stderr)
