@@ -78,17 +78,12 @@ def test_run_writes_resolved_config_and_urdf(snakemake, tmp_path: Path, bullet) 
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
 
 
-def test_tiny_profile_makes_the_dataset_and_figure_3(snakemake, tmp_path: Path) -> None:
-    run = snakemake(
-        tmp_path, "-c2", "--config", "profile=tiny", "--",
-        "results/tiny/dataset/cycles.npz", "results/tiny/figures/fig3.png",
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr
-    out = tmp_path / "results" / "tiny"
+def test_tiny_profile_makes_the_dataset_and_figure_3(tiny_results: Path) -> None:
     import json
 
     import numpy as np
 
+    out = tiny_results
     with np.load(out / "dataset" / "cycles.npz") as data:
         x, y = data["X"], data["Y"]
     summary = json.loads((out / "dataset" / "summary.json").read_text())
@@ -117,19 +112,66 @@ def test_paperrepro_command_checks_overrides_then_runs_snakemake(tmp_path: Path)
     assert "results/tiny/runs/1.npz" in dry.stdout and "results/tiny/runs/2.npz" not in dry.stdout
 
 
-def test_tiny_profile_trains_one_joint_through_both_milestones(snakemake, tmp_path: Path) -> None:
+def test_tiny_profile_trains_every_joint_through_both_milestones(tiny_results: Path) -> None:
     import json
 
     import keras  # the models are plain Keras files
 
-    target = "results/tiny/models/joint4/epochs4/metrics.json"
-    run = snakemake(tmp_path, "-c2", "--config", "profile=tiny", "--", target)
-    assert run.returncode == 0, run.stderr
-    out = tmp_path / "results" / "tiny" / "models" / "joint4"
-    metrics = json.loads((out / "epochs4" / "metrics.json").read_text())
-    assert metrics["epochs"] == 4 and len(metrics["folds"]) == 4
-    assert (out / "epochs2" / "state.npz").is_file()  # 4 resumed from 2
+    for joint in range(12):
+        out = tiny_results / "models" / f"joint{joint}"
+        metrics = json.loads((out / "epochs4" / "metrics.json").read_text())
+        assert metrics["epochs"] == 4 and metrics["epochs_resumed_from"] == 2
+        assert len(metrics["folds"]) == 4
     model = keras.saving.load_model(out / "epochs4" / "fold0.keras")
     assert model.count_params() == 12656
-    log = (tmp_path / "results" / "tiny" / "logs" / "train" / "joint4_epochs4.log").read_text()
+    log = (tiny_results / "logs" / "train" / "joint4_epochs4.log").read_text()
     assert "epoch 4/4 train loss" in log
+
+
+def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -> None:
+    import re
+
+    import pandas as pd
+
+    from paperrepro.report import paper
+    from paperrepro.sim.records import load_walk
+
+    out = tiny_results
+    table5 = pd.read_csv(out / "tables" / "table5.csv")
+    assert list(table5["method"]) == ["cm"] * 3 + ["pm"] * 3  # 2 trials and their mean
+    assert list(table5["trial"].astype(str)) == ["1", "2", "mean"] * 2
+    cm = table5[(table5["method"] == "cm") & (table5["trial"] != "mean")]
+    assert set(cm["status"]) == {"reached"}
+    mean = table5[(table5["method"] == "cm") & (table5["trial"] == "mean")].iloc[0]
+    assert mean["D_cm"] == pytest.approx(cm["D_cm"].mean(), abs=1e-3)
+    assert mean["paper_D_cm"] == pytest.approx(paper.TABLE5_MEAN_D_CM["cm"])
+    walk = load_walk(out / "walks" / "cm" / "trial1.npz")
+    assert cm.iloc[0]["D_cm"] == pytest.approx(100 * walk.summary["D_m"], abs=1e-3)
+    table6 = pd.read_csv(out / "tables" / "table6.csv")
+    assert len(table6) == 3 and table6["pitch_max"].notna().all()
+    for name in ("table5.md", "table6.md"):
+        assert "\n| trial |" in (out / "tables" / name).read_text()
+    for fig in ("fig6", "fig7", "fig8", "fig9"):
+        assert (out / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "figures" / "pm_walk.gif").read_bytes()[:6] == b"GIF89a"
+    for method in ("cm", "pm"):
+        assert len(list((out / "walks" / "heldout" / method).glob("pair*.npz"))) == 2
+    report = (out / "report.md").read_text()
+    assert "relative tolerance 0.5" in report and f"{paper.TABLE5_MEAN_T_S['cm']:g}" in report
+    for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", report):
+        assert (out / link).is_file(), link
+    assert "## Held-out walks" in report and "**The CM/PM ratio of T.**" in report
+
+
+def test_tiny_profile_is_complete_and_its_report_gathers_the_outputs(
+    snakemake, tiny_results: Path
+) -> None:
+    workdir = tiny_results.parents[1]
+    dry = snakemake(workdir, "-n", "all", "--config", "profile=tiny")
+    assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr
+    html = workdir / "report.html"
+    run = snakemake(workdir, "--report", str(html), "--config", "profile=tiny")
+    assert run.returncode == 0, run.stderr[-2000:]
+    text = html.read_text()
+    for name in ("table5.csv", "table6.csv", "fig7.png", "fig8.png", "fig9.png", "pm_walk.gif"):
+        assert name in text

@@ -283,6 +283,32 @@ def _heldout(cm: Sequence[Summary], pm: Sequence[Summary], epochs: int) -> str:
     )
 
 
+def _t_ratio_explanation(table5: pd.DataFrame) -> str:
+    """Why our CM/PM ratio of T differs from the paper's, from Table 5's means."""
+    cm, pm = mean_row(table5, "cm"), mean_row(table5, "pm")
+    values = [float(cm[k]) for k in ("T_paced_s", "sim_time_s", "compute_s", "cycles")]
+    values += [float(pm[k]) for k in ("T_paced_s", "sim_time_s", "compute_s", "cycles")]
+    if not np.all(np.isfinite(values)) or min(values[4], values[7], values[3]) <= 0:
+        return "The CM/PM ratio of T cannot be explained: a method has no complete walk."
+    cm_t, cm_sim, cm_compute, cm_cycles, pm_t, pm_sim, pm_compute, pm_cycles = values
+    ratio = paper.CM_PM_T_RATIO
+    paper_stall = paper.TABLE5_MEAN_T_S["cm"] - paper.TABLE5_MEAN_T_S["pm"]
+    needed = (ratio * pm_t - cm_sim) / cm_cycles  # CM planning per cycle for the paper's ratio
+    return (
+        f"**The CM/PM ratio of T.** Paced at real time, T is the simulated walking time plus "
+        f"the time the robot waits for its plans. Our CM plans a cycle in "
+        f"{1e3 * cm_compute / cm_cycles:.1f} ms on average and PM infers one in "
+        f"{1e3 * pm_compute / pm_cycles:.2f} ms, so both T are almost all walking: CM's trials "
+        f"took {cm_cycles:.1f} cycles ({cm_sim:.1f} s simulated) on average and PM's "
+        f"{pm_cycles:.1f} ({pm_sim:.1f} s), which gives the ratio "
+        f"{cm_t / pm_t:.2f}. The paper's {ratio:.2f} holds {paper_stall:.0f} s more for CM on "
+        f"the same route; in a Gazebo walk paced at real time its likely source is the robot "
+        f"waiting for its planner (the paper does not give its planning time). For our ratio to "
+        f"reach {ratio:.2f} with these walks, CM would have to spend {needed:.1f} s planning "
+        f"each cycle, {needed / (cm_compute / cm_cycles):.0f} times what ours takes."
+    )
+
+
 def build_report(inputs: ReportInputs) -> str:
     """The reproduction report as Markdown."""
     tol = inputs.relative_tolerance
@@ -293,9 +319,13 @@ def build_report(inputs: ReportInputs) -> str:
     ds = inputs.dataset
     by_status = ", ".join(f"{k} {v}" for k, v in dict(ds.get("runs_by_status", {})).items())
     walk = inputs.cm_walks[0] if inputs.cm_walks else {}
+    start = np.asarray(walk.get("start", paper.EVAL_START), dtype=float)
+    offset = walk.get("perturbation", {}).get("start_offset_m")
+    nominal = np.round(start - np.asarray(offset), 4) + 0.0 if offset is not None else start
     route = (
-        f"from {tuple(walk.get('start', paper.EVAL_START))} to "
+        f"from ({nominal[0]:g}, {nominal[1]:g}) to "
         f"{tuple(walk.get('goal', paper.EVAL_GOAL))} m"
+        + (", each trial's start offset by its seeded perturbation" if offset is not None else "")
     )
     milestone_groups = {"CM": inputs.cm_walks} | {
         f"PM {e} epochs": walks for e, walks in zip(inputs.epochs, inputs.pm_walks, strict=True)
@@ -325,6 +355,7 @@ def build_report(inputs: ReportInputs) -> str:
         f"{max(map(len, inputs.pm_walks))} PM trials, {route}.",
         f"### Table 5 (PM at {inputs.table5_epochs} epochs)",
         table5_markdown(inputs.table5).rstrip(),
+        _t_ratio_explanation(inputs.table5),
         "### Table 6",
         table6_markdown(inputs.table6).rstrip(),
         "### Figures 7 and 8: the trials at every milestone",
