@@ -1,31 +1,5 @@
 # Walking evaluations (Section 6): seeded trials of CM and of PM at every epoch milestone,
 # and the held-out pairs. One job per group of walks; each walk runs in a fresh world.
-TRIALS = range(1, CFG.eval.trials + 1)
-HELDOUT = range(1, CFG.eval.heldout_pairs + 1)
-PM_EPOCHS = nearest_milestone(EPOCHS, CFG.eval.epochs)  # Table 5's and the held-out set's
-WALK_PARAMS = {"setup": to_dict(eval_setup(CFG)), "backend": CFG.train.backend}
-
-
-def cm_trials():
-    return expand(f"{OUT}/walks/cm/trial{{trial}}.npz", trial=TRIALS)
-
-
-def pm_trials(epochs):
-    """PM's trial records at milestone ``epochs`` (``"{epochs}"`` for the rule's pattern)."""
-    return expand(
-        f"{OUT}/walks/pm/epochs{epochs}/trial{{trial}}.npz", trial=TRIALS, allow_missing=True
-    )
-
-
-def heldout(method):
-    return expand(f"{OUT}/walks/heldout/{method}/pair{{pair}}.npz", pair=HELDOUT, allow_missing=True)
-
-
-def joint_models(epochs):
-    """A PM walk's models: metrics.json marks each joint's milestone complete."""
-    return expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=epochs)
-
-
 rule walk_cm_trials:
     input:
         urdf=rules.robot.output.urdf,
