@@ -64,6 +64,9 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["robot=nope"], None, ["unknown robot 'nope'", "sprawler"]),
         (["train.epochs=[1"], None, ["cannot parse override", "train.epochs=[1"]),
         (["~train.epochs"], None, ["adding or deleting"]),
+        (["sim.actuator=pd_torque"], None, ["sim.physics_hz=180", "pd_torque", ">= 240"]),
+        (["eval.heldout_seed=0"], None, ["eval.heldout_seed=0", "datagen.seed=0"]),
+        (["eval.fold=4"], None, ["eval.fold=4", "n_repeats = 4"]),
     ],
 )
 def test_bad_input_is_one_line_naming_key_and_accepted(overrides, profile, must_contain) -> None:

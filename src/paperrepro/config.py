@@ -146,6 +146,9 @@ class SimConfig:
     position_gain: float = span(0.0, 10.0, doc="PyBullet position-control gain")
     velocity_gain: float = span(0.0, 10.0, doc="PyBullet velocity-control gain")
     friction_anchor: bool = flag(doc="anchor stance feet against creep")
+    friction_erp: float = span(
+        0.0, 1.0, doc="share of a friction anchor's drift corrected per step"
+    )
 
 
 @dataclass(frozen=True)
@@ -285,6 +288,9 @@ def nearest_milestone(milestones: Sequence[int], epochs: int) -> int:
     return min(milestones, key=lambda m: (abs(m - epochs), -m))
 
 
+PD_TORQUE_MIN_HZ = 240.0
+
+
 def _check_walk(cfg: Config | WalkSetup) -> None:
     """Checks that span more than one field of the walking part."""
     for k, joint in enumerate(cfg.robot.joints, start=1):
@@ -302,6 +308,13 @@ def _check_walk(cfg: Config | WalkSetup) -> None:
         )
     if not cfg.planner.miqp.stride_fractions:
         raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")
+    if cfg.sim.actuator == "pd_torque" and cfg.sim.physics_hz < PD_TORQUE_MIN_HZ:
+        # Explicit torques once per step: the PD loop is stable only for small enough steps
+        # (docs/decisions.md); at 180 Hz 4 of 20 walks fell.
+        raise ConfigError(
+            f"sim.physics_hz={cfg.sim.physics_hz:g} with sim.actuator=pd_torque: expected "
+            f"sim.physics_hz >= {PD_TORQUE_MIN_HZ:g}, where its PD gains are stable"
+        )
 
 
 def _check_heldout(cfg: Config | EvalSetup) -> None:

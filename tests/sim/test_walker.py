@@ -58,7 +58,7 @@ def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
 
 def test_pd_torque_actuator_walks_and_tilts_more(tmp_path: Path) -> None:
     stiff = walk(tmp_path).summary()
-    soft = walk(tmp_path, ["sim.actuator=pd_torque"]).summary()
+    soft = walk(tmp_path, ["sim.actuator=pd_torque", "sim.physics_hz=240"]).summary()
     assert soft["status"] == "reached"
     assert abs(soft["pitch_min"]) > abs(stiff["pitch_min"])
 

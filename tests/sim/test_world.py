@@ -26,7 +26,8 @@ def urdf(tmp_path_factory) -> str:
 
 
 def config(actuator: str = "position") -> Config:
-    return compose([f"sim.actuator={actuator}"])
+    rate = ["sim.physics_hz=240"] if actuator == "pd_torque" else []  # its stable rate
+    return compose([f"sim.actuator={actuator}", *rate])
 
 
 def robot_weight(cfg: Config) -> float:

@@ -186,6 +186,7 @@ class World:
         pb.setPhysicsEngineParameter(
             deterministicOverlappingPairs=1,
             numSolverIterations=cfg.sim.solver_iterations,
+            frictionERP=cfg.sim.friction_erp,
             physicsClientId=c,
         )
         pb.setGravity(0.0, 0.0, -cfg.sim.gravity, physicsClientId=c)
