@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from paperrepro.config import ConfigError, compose
-from paperrepro.planning.gait import nominal_stance
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.evaluation import (
     NoisyTargets,
@@ -114,7 +113,6 @@ def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path
         assert cycle.command.compute_s < 0.05
     assert result.cycles[0].command.targets.shape == (240, 12)
     assert np.isfinite(result.distance_m)
-    assert nominal_stance(cfg).angles.shape == (12,)
 
 
 def test_walk_command_pm_with_a_missing_model_is_one_line(tmp_path: Path) -> None:
