@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -38,6 +39,27 @@ def save_npz(path: str | os.PathLike[str], **arrays) -> None:
 
     with atomic_write(path, "wb") as handle:
         np.savez_compressed(handle, **arrays)
+
+
+def load_npz(
+    path: str | os.PathLike[str], error: type[Exception], noun: str, missing_hint: str = ""
+) -> dict:
+    """Every array of the ``.npz`` at ``path``, read eagerly (no pickles).
+
+    A missing file raises ``error("{path}: no such {noun}{missing_hint}")``; a truncated or
+    foreign one ``error("{path}: not a readable {noun} (...)")``: one line naming the file.
+    """
+    import numpy as np
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise error(f"{path}: no such {noun}{missing_hint}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        raise error(f"{path}: not a readable {noun} ({type(exc).__name__}: {msg})") from None
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> None:

@@ -174,3 +174,18 @@ def test_write_table_round_trips(walks, tmp_path):
     assert list(back.columns) == list(df.columns)
     np.testing.assert_allclose(back["D_cm"], df["D_cm"].astype(float))
     assert (tmp_path / "t" / "table5.md").read_text() == "# T5\n"
+
+
+def test_split_milestones_and_rmse_follow_the_workflows_order() -> None:
+    from paperrepro.report.tables import rmse_by_milestone, split_milestones
+
+    walks = [{"i": i} for i in range(6)]
+    assert split_milestones(walks, 2) == [walks[:3], walks[3:]]
+    with pytest.raises(ValueError, match="6 walks do not split into 4 milestones"):
+        split_milestones(walks, 4)
+    # joint-major: joint 0 at both milestones, then joint 1, ...
+    metrics = [{"folds": [{"test_rmse_rad": 10 * j + m + f / 10} for f in range(4)]}
+               for j in range(12) for m in range(2)]  # fmt: skip
+    rmse = rmse_by_milestone(metrics, 2)
+    assert rmse.shape == (12, 2, 4)
+    assert rmse[3, 1, 2] == pytest.approx(31.2)

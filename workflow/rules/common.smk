@@ -50,6 +50,11 @@ def pm_trials(epochs):
     )
 
 
+def all_pm_trials():
+    """PM's trial records at every milestone, milestone-major."""
+    return [path for epochs in EPOCHS for path in pm_trials(epochs)]
+
+
 def heldout(method):
     return expand(f"{OUT}/walks/heldout/{method}/pair{{pair}}.npz", pair=HELDOUT, allow_missing=True)
 

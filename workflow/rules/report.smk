@@ -20,13 +20,12 @@ rule tables:
 rule fig7_fig8:
     input:
         cm=cm_trials(),
-        pm=[path for e in EPOCHS for path in pm_trials(e)],
+        pm=all_pm_trials(),
     output:
         fig7=report(f"{OUT}/figures/fig7.png", category="Walking", caption="../report/fig7.rst"),
         fig8=report(f"{OUT}/figures/fig8.png", category="Walking", caption="../report/fig8.rst"),
     params:
         epochs=EPOCHS,
-        trials=CFG.eval.trials,
         dpi=CFG.report.dpi,
     log:
         f"{OUT}/logs/fig7_fig8.log",
@@ -73,7 +72,7 @@ rule report:
         dataset=rules.clean_dataset.output.summary,
         metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
         cm=cm_trials(),
-        pm=[path for e in EPOCHS for path in pm_trials(e)],
+        pm=all_pm_trials(),
         heldout_cm=heldout("cm"),
         heldout_pm=heldout("pm"),
         table5=rules.tables.output.table5,
@@ -93,7 +92,6 @@ rule report:
         profile=CFG.profile,
         tolerance=CFG.report.relative_tolerance,
         epochs=EPOCHS,
-        trials=CFG.eval.trials,
         table5_epochs=PM_EPOCHS,
         decisions=str(Path(workflow.basedir) / "docs" / "decisions.md"),
     log:

@@ -9,12 +9,10 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-import numpy as np  # noqa: E402
-
 from paperrepro.report.figures import fig6_rmse_vs_epochs  # noqa: E402
+from paperrepro.report.tables import rmse_by_milestone  # noqa: E402
 
 epochs = snakemake.params.epochs
 metrics = [json.loads(open(path).read()) for path in snakemake.input.metrics]
-rmse = np.array([[f["test_rmse_rad"] for f in m["folds"]] for m in metrics])
-rmse = rmse.reshape(-1, len(epochs), rmse.shape[-1])  # expand order: joint, then epochs
+rmse = rmse_by_milestone(metrics, len(epochs))
 fig6_rmse_vs_epochs(epochs, rmse, snakemake.output.figure, snakemake.params.dpi)

@@ -9,13 +9,16 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.report.figures import fig7_distance_vs_epochs, fig8_time_vs_epochs  # noqa: E402
-from paperrepro.report.tables import milestone_matrix, summary_values  # noqa: E402
+from paperrepro.report.tables import (  # noqa: E402
+    milestone_matrix,
+    split_milestones,
+    summary_values,
+)
 from paperrepro.sim.records import load_summaries  # noqa: E402
 
 p = snakemake.params
 cm = load_summaries(snakemake.input.cm)
-pm = load_summaries(snakemake.input.pm)  # milestone-major, trials inside
-per_milestone = [pm[k * p.trials : (k + 1) * p.trials] for k in range(len(p.epochs))]
+per_milestone = split_milestones(load_summaries(snakemake.input.pm), len(p.epochs))
 fig7_distance_vs_epochs(
     p.epochs,
     milestone_matrix(per_milestone, "D_m"),

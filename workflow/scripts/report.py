@@ -11,10 +11,13 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-import numpy as np  # noqa: E402
-
 from paperrepro.report.report import FigureLinks, ReportInputs, build_report, write_report  # noqa: E402
-from paperrepro.report.tables import table5, table6  # noqa: E402
+from paperrepro.report.tables import (  # noqa: E402
+    rmse_by_milestone,
+    split_milestones,
+    table5,
+    table6,
+)
 from paperrepro.sim.records import load_summaries  # noqa: E402
 
 p, i = snakemake.params, snakemake.input
@@ -27,11 +30,8 @@ def link(path: str) -> str:
 
 epochs = list(p.epochs)
 metrics = [json.loads(Path(m).read_text()) for m in i.metrics]
-rmse = np.array([[f["test_rmse_rad"] for f in m["folds"]] for m in metrics])
-rmse = rmse.reshape(-1, len(epochs), rmse.shape[-1])  # expand order: joint, then epochs
 cm = load_summaries(i.cm)
-pm = load_summaries(i.pm)
-pm_walks = [pm[k * p.trials : (k + 1) * p.trials] for k in range(len(epochs))]
+pm_walks = split_milestones(load_summaries(i.pm), len(epochs))
 table5_pm = pm_walks[epochs.index(p.table5_epochs)]
 inputs = ReportInputs(
     exp=p.exp,
@@ -39,7 +39,7 @@ inputs = ReportInputs(
     relative_tolerance=p.tolerance,
     dataset=json.loads(Path(i.dataset).read_text()),
     epochs=epochs,
-    rmse=rmse,
+    rmse=rmse_by_milestone(metrics, len(epochs)),
     table5=table5(cm, table5_pm),
     table6=table6(table5_pm),
     pm_walks=pm_walks,

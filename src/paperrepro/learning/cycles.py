@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from paperrepro.io import save_npz, write_text
+from paperrepro.io import load_npz, save_npz, write_text
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.report import paper
 from paperrepro.robot.model import N_JOINTS
@@ -35,15 +34,7 @@ class DatasetError(ValueError):
 def load_run(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Read and check one ``runs/{run}.npz``."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
-            record = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such run file") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise DatasetError(
-            f"{path}: not a readable run file ({type(exc).__name__}: {exc})"
-        ) from None
+    record = load_npz(path, DatasetError, "run file")
     missing = [k for k in REQUIRED if k not in record]
     if missing:
         raise DatasetError(f"{path}: run file lacks {missing}: expected a generate_run record")
@@ -124,15 +115,10 @@ def save_dataset(x: np.ndarray, y: np.ndarray, summary: dict, npz: Path, summary
 def load_dataset(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """Read ``cycles.npz``: X ``(n, 4)`` and Y ``(n, 240, 12)``, checked."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
-            x, y = data["X"], data["Y"]
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such dataset file (run the clean_dataset rule)") from None
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        raise DatasetError(
-            f"{path}: not a readable dataset ({type(exc).__name__}: {exc})"
-        ) from None
+    data = load_npz(path, DatasetError, "dataset file", " (run the clean_dataset rule)")
+    if "X" not in data or "Y" not in data:
+        raise DatasetError(f"{path}: a dataset file holds X and Y, this one {sorted(data)}")
+    x, y = data["X"], data["Y"]
     if (
         x.ndim != 2
         or x.shape[1] != 4

@@ -46,14 +46,13 @@ import json
 import math
 import os
 import time
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from paperrepro.config import TrainConfig
-from paperrepro.io import atomic_write, save_npz, write_text
+from paperrepro.io import atomic_write, load_npz, save_npz, write_text
 from paperrepro.learning.cycles import DatasetError, load_dataset
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 
@@ -180,18 +179,15 @@ def load_state(path: str | os.PathLike[str], expected: dict, milestone: int) -> 
     path = Path(path)
     if path.is_dir():
         path = path / "state.npz"
+    raw = load_npz(
+        path, TrainingError, "training state", " (expected the state.npz of the previous milestone)"
+    )
     try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
-            raw = {k: data[k] for k in data.files}
         if str(raw.pop("format")) != STATE_FORMAT:
             raise ValueError(f"format is not {STATE_FORMAT}")
         meta = json.loads(str(raw.pop("meta")))
         history = raw.pop("loss_history")
-    except FileNotFoundError:
-        raise TrainingError(
-            f"{path}: no such training state (expected the state.npz of the previous milestone)"
-        ) from None
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+    except (ValueError, KeyError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else ""
         raise TrainingError(
             f"{path}: not a readable training state ({type(exc).__name__}: {msg})"

@@ -61,6 +61,22 @@ def column_values(summaries: Sequence[Summary], column: str) -> np.ndarray:
     return summary_values(summaries, key) * factor
 
 
+def split_milestones(walks: Sequence[Summary], milestones: int) -> list[list[Summary]]:
+    """Walks listed milestone-major (every trial of the first milestone, then the next) as
+    one list per milestone."""
+    if milestones <= 0 or len(walks) % milestones:
+        raise ValueError(f"{len(walks)} walks do not split into {milestones} milestones")
+    n = len(walks) // milestones
+    return [list(walks[k * n : (k + 1) * n]) for k in range(milestones)]
+
+
+def rmse_by_milestone(metrics: Sequence[Mapping[str, Any]], milestones: int) -> np.ndarray:
+    """Held-out RMSE (rad) ``(12, milestones, folds)`` from the ``metrics.json`` records of
+    every joint and milestone, listed joint-major (Snakemake's ``expand`` order)."""
+    rmse = np.array([[f["test_rmse_rad"] for f in m["folds"]] for m in metrics])
+    return rmse.reshape(-1, milestones, rmse.shape[-1])
+
+
 def milestone_matrix(per_milestone: Sequence[Sequence[Summary]], key: str) -> np.ndarray:
     """``key`` of the walks of each milestone, ``(milestones, trials)``, NaN-padded.
 

@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from paperrepro.io import save_npz
+from paperrepro.io import load_npz, save_npz
 from paperrepro.robot.model import N_JOINTS
 from paperrepro.sim.walker import WalkResult
 
@@ -61,7 +60,7 @@ def walk_arrays(result: WalkResult, control_rate_hz: float, meta: dict) -> dict[
         "measured": joined("joints", N_JOINTS),
         "cycle_start": np.cumsum([0, *lengths[:-1]]).astype(int) if lengths else np.zeros(0, int),
         "cycle_compute_s": np.array([c.command.compute_s for c in result.cycles], dtype=float),
-        "rpy0": result.cycles[0].start.base_rpy.copy() if result.cycles else np.zeros(3),
+        "rpy0": result.start_rpy,
     }
 
 
@@ -77,15 +76,7 @@ def save_walk(
 def load_walk(path: str | os.PathLike[str]) -> WalkRecord:
     """Read and check one walk record."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
-            raw = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise WalkRecordError(f"{path}: no such walk record") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise WalkRecordError(
-            f"{path}: not a readable walk record ({type(exc).__name__}: {exc})"
-        ) from None
+    raw = load_npz(path, WalkRecordError, "walk record")
     if str(raw.get("format", "")) != WALK_FORMAT:
         raise WalkRecordError(f"{path}: not a walk record: expected format {WALK_FORMAT}")
     missing = [k for k in (*ARRAYS, "summary") if k not in raw]

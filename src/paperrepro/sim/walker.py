@@ -87,6 +87,12 @@ class WalkResult:
         """
         return self.sim_time_s + self.compute_s
 
+    @property
+    def start_rpy(self) -> np.ndarray:
+        """The nominal orientation: roll, pitch, yaw (rad) of the settled stance the walk
+        started from (zeros for a walk without cycles). Table 6's tilt is relative to it."""
+        return self.cycles[0].start.base_rpy.copy() if self.cycles else np.zeros(3)
+
     def concatenated(self, name: str) -> np.ndarray:
         """One execution array over the whole walk, e.g. ``base_pose`` ``(n, 6)``."""
         parts = [getattr(c.execution, name) for c in self.cycles]
@@ -101,9 +107,7 @@ class WalkResult:
         inside = self.concatenated("cop_inside")
         plan_ms = [1e3 * c.command.compute_s for c in self.cycles]
 
-        # Table 6 measures the tilt relative to the nominal orientation: the settled stance
-        # the walk starts from.
-        rpy0 = self.cycles[0].start.base_rpy if self.cycles else np.zeros(3)
+        rpy0 = self.start_rpy
 
         def extreme(fn, column: int, relative: bool = False) -> float | None:
             if not len(pose):
