@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 from qpsolvers import Problem, solve_problem
 
+from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
 from paperrepro.planning import com_qp
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
 from paperrepro.planning.quintic import basis, cost_matrix
-from paperrepro.walk import WalkOptions, walk_once
 
 PAIRS = [((0.0, 0.0), (0.0, -0.25)), ((0.0, 0.0), (0.8, 0.3)), ((0.5, -0.5), (-0.3, 0.2))]
 REPEATS = 5

@@ -2,7 +2,7 @@
 
 Twelve Table-4 models (seeded, untrained: the arithmetic is the same) are saved as
 ``.keras`` files and loaded by the PM's own loader, which stacks their weights for one
-NumPy pass per cycle (:mod:`paperrepro.learning.policy`). The baseline calls each joint's
+NumPy pass per cycle (:mod:`paperrepro.sim.policies`). The baseline calls each joint's
 ``model.predict`` on the same input, as a direct use of the Keras models would. Both must
 agree. For comparison, the conventional method's planning time of a whole cycle is measured
 on the paper's walk. Last stdout line: JSON with medians (ms per cycle) and the ratio.
@@ -23,11 +23,11 @@ configure("jax", 1)
 
 import numpy as np  # noqa: E402
 
+from paperrepro.apps.walk import WalkOptions, walk_once  # noqa: E402
 from paperrepro.config import compose  # noqa: E402
+from paperrepro.learning.joint_models import joint_dir, load_joint_models  # noqa: E402
 from paperrepro.learning.model import table4_model  # noqa: E402
-from paperrepro.learning.policy import joint_dir, load_joint_models  # noqa: E402
 from paperrepro.robot.model import N_JOINTS  # noqa: E402
-from paperrepro.walk import WalkOptions, walk_once  # noqa: E402
 
 REPEATS = 200
 BASELINE_REPEATS = 10

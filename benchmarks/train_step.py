@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from paperrepro.experiments.cycles import PAPER_CYCLES
 from paperrepro.learning.backend import configure
-from paperrepro.learning.cycles import PAPER_CYCLES
 from paperrepro.robot.model import N_JOINTS
 
 REPO = Path(__file__).resolve().parents[1]

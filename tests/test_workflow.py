@@ -133,7 +133,7 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
 
     import pandas as pd
 
-    from paperrepro.report import paper
+    from paperrepro import paper
     from paperrepro.sim.records import load_walk
 
     out = tiny_results

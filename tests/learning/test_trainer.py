@@ -28,7 +28,7 @@ import numpy as np
 from paperrepro.config import TrainConfig
 from paperrepro.io import save_npz
 from paperrepro.learning import stacked as st
-from paperrepro.learning.cycles import DatasetError
+from paperrepro.learning.dataset import DatasetError
 from paperrepro.learning.model import compile_table4, table4_model
 from paperrepro.learning.trainer import (
     TrainingError,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from paperrepro.report import paper
+from paperrepro import paper
 from paperrepro.report.report import (
     Comparison,
     FigureLinks,

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from paperrepro.report import paper
+from paperrepro import paper
 from paperrepro.report.tables import (
     finite_stats,
     markdown_table,

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from paperrepro.apps.campaign import run_pairs, summarise
+from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
-from paperrepro.sim.campaign import run_pairs, summarise
-from paperrepro.sim.pairs import random_pairs, start_goal
-from paperrepro.walk import WalkOptions, walk_once
+from paperrepro.experiments.pairs import random_pairs, start_goal
 
 KEYS = {"status", "D_m", "T_s", "sim_time_s", "cycles", "plan_ms_median", "roll_min", "roll_max",
         "pitch_min", "pitch_max", "cop_inside_fraction"}  # fmt: skip

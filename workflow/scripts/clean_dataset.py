@@ -9,7 +9,8 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-from paperrepro.learning.cycles import clean, save_dataset  # noqa: E402
+from paperrepro.experiments.cycles import clean  # noqa: E402
+from paperrepro.learning.dataset import save_dataset  # noqa: E402
 
 x, y, summary = clean(snakemake.input.runs)
 save_dataset(x, y, summary, snakemake.output.cycles, snakemake.output.summary)

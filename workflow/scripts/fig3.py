@@ -8,7 +8,7 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-from paperrepro.learning.cycles import load_run  # noqa: E402
+from paperrepro.experiments.cycles import load_run  # noqa: E402
 from paperrepro.report.figures import fig3_joint_trajectories  # noqa: E402
 
 run = load_run(snakemake.input.run)

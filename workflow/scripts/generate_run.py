@@ -9,8 +9,8 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import DatagenConfig, WalkSetup, build  # noqa: E402
+from paperrepro.experiments.datagen import generate_run  # noqa: E402
 from paperrepro.io import save_npz  # noqa: E402
-from paperrepro.sim.datagen import generate_run  # noqa: E402
 
 run = int(snakemake.wildcards.run)
 record = generate_run(

@@ -13,7 +13,7 @@ from paperrepro.learning.backend import configure  # noqa: E402
 configure(snakemake.params.backend, snakemake.threads)  # before anything imports Keras
 
 from paperrepro.config import EvalSetup, build  # noqa: E402
-from paperrepro.sim.evaluation import run_walks  # noqa: E402
+from paperrepro.experiments.evaluation import run_walks  # noqa: E402
 
 summaries = run_walks(
     build(EvalSetup, snakemake.params.setup),

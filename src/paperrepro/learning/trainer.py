@@ -53,7 +53,7 @@ import numpy as np
 
 from paperrepro.config import TrainConfig
 from paperrepro.io import atomic_write, load_npz, save_npz, write_text
-from paperrepro.learning.cycles import DatasetError, load_dataset
+from paperrepro.learning.dataset import DatasetError, load_dataset
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 
 STATE_FORMAT = "paperrepro.stacked-state/1"

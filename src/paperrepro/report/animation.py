@@ -11,8 +11,11 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pybullet as pb
+import pybullet_data
 
 from paperrepro.io import atomic_write
+from paperrepro.robot.model import JOINT_NAMES
 from paperrepro.sim.records import WalkRecord
 
 
@@ -34,11 +37,6 @@ def render_frames(
     height: int,
 ) -> list[np.ndarray]:
     """RGB frames ``(height, width, 3)`` uint8 of the recorded walk."""
-    import pybullet as pb
-    import pybullet_data
-
-    from paperrepro.robot.model import JOINT_NAMES
-
     client = pb.connect(pb.DIRECT)
     try:
         pb.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"), physicsClientId=client)

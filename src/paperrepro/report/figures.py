@@ -13,8 +13,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
+from paperrepro import paper
 from paperrepro.io import atomic_write
-from paperrepro.report import paper
 from paperrepro.report.tables import finite_stats, rmse_overall
 from paperrepro.robot.model import JOINT_KINDS, JOINTS_PER_LEG, N_JOINTS, N_LEGS
 

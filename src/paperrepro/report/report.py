@@ -21,8 +21,8 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
+from paperrepro import paper
 from paperrepro.io import write_text
-from paperrepro.report import paper
 from paperrepro.report.tables import (
     MISSING,
     Summary,

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from paperrepro import paper
 from paperrepro.io import write_text
-from paperrepro.report import paper
 from paperrepro.robot.model import N_JOINTS
 
 Summary = Mapping[str, Any]

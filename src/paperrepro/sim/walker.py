@@ -1,7 +1,7 @@
 """The closed-loop walk of Algorithm 1: read S from the simulator, plan a cycle, execute it.
 
-A policy maps the measured state and the goal to one cycle of joint targets; the
-conventional method (CM) is :class:`PlannerPolicy`, the crawl planner run online. The walk
+A policy (:mod:`paperrepro.sim.policies`: CM, the planner online; PM, the joint models) maps
+the measured state and the goal to one cycle of joint targets. The walk
 stops when the base is within ``eval.stop_distance`` of the goal (``reached``), when the
 simulated time reaches ``eval.time_limit`` (``time_limit``), when the body tilts or sinks
 past the fall limits (``fell``), or when the policy cannot produce a cycle (``failed``, with
@@ -18,7 +18,7 @@ from typing import Protocol
 import numpy as np
 
 from paperrepro.config import Config, WalkSetup
-from paperrepro.planning.planner import CrawlPlanner, CyclePlan, PlanningError
+from paperrepro.planning.planner import CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
 
@@ -37,18 +37,6 @@ class CycleCommand:
 
 class Policy(Protocol):
     def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand: ...
-
-
-class PlannerPolicy:
-    """The conventional method: plan each cycle online with the crawl planner."""
-
-    def __init__(self, cfg: Config | WalkSetup):
-        self.planner = CrawlPlanner(cfg)
-
-    def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
-        pose = np.concatenate([state.base_pos, state.base_rpy])
-        plan = self.planner.plan_cycle(pose, state.joints, state.base_lin_vel, state.feet, goal)
-        return CycleCommand(plan.joint_targets, plan.stance, plan.plan_s, plan)
 
 
 @dataclass(frozen=True, eq=False)

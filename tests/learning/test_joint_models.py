@@ -8,17 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from paperrepro.learning.model import table4_model
-from paperrepro.learning.policy import (
+from paperrepro.learning.joint_models import (
     JointModels,
     ModelFileError,
     choose_folds,
-    commanded_stance,
     joint_dir,
     load_joint_models,
 )
+from paperrepro.learning.model import table4_model
 from paperrepro.planning.gait import nominal_stance
 from paperrepro.robot.model import N_JOINTS
+from paperrepro.sim.policies import commanded_stance
 
 EPOCHS = 7
 

@@ -4,7 +4,7 @@ A run's record holds, per iteration (one leg step, 60 control samples), the pose
 start as read from the simulator, the goal G, the joint targets, the measured joints, the
 samples executed, and the planner's diagnostics; and per run its status and reason. Run 0
 is the paper's evaluation walk (``eval.start`` to ``eval.goal``); run r > 0 is pair r of the
-stream ``datagen.seed`` (:func:`paperrepro.sim.pairs.start_goal`).
+stream ``datagen.seed`` (:func:`paperrepro.experiments.pairs.start_goal`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ import os
 import numpy as np
 
 from paperrepro.config import DatagenConfig, WalkSetup
+from paperrepro.experiments.pairs import start_goal
 from paperrepro.planning.gait import nominal_stance
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.planning.zmp import signed_margin, support_polygon
-from paperrepro.sim.pairs import start_goal
-from paperrepro.sim.walker import PlannerPolicy, WalkResult, walk
+from paperrepro.sim.policies import PlannerPolicy
+from paperrepro.sim.walker import WalkResult, walk
 from paperrepro.sim.world import World
 
 RUN_FORMAT = 1  # bump when the fields below change

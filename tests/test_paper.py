@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from paperrepro.report import paper
+from paperrepro import paper
 
 
 @pytest.mark.parametrize("method", ["cm", "pm"])

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from paperrepro.config import compose, walk_setup
+from paperrepro.experiments.cycles import clean
+from paperrepro.experiments.datagen import TIMING_FIELDS, generate_run, run_start_goal
 from paperrepro.io import save_npz
-from paperrepro.learning.cycles import DatasetError, clean, load_dataset, save_dataset
+from paperrepro.learning.dataset import DatasetError, load_dataset, save_dataset
 from paperrepro.robot.urdf import write_urdf
-from paperrepro.sim.datagen import TIMING_FIELDS, generate_run, run_start_goal
 
 
 @pytest.fixture(scope="module")

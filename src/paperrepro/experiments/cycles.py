@@ -9,7 +9,6 @@ failed: the dataset holds stable walking only.
 
 from __future__ import annotations
 
-import json
 import os
 from collections import Counter
 from collections.abc import Sequence
@@ -17,18 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from paperrepro.io import load_npz, save_npz, write_text
+from paperrepro import paper
+from paperrepro.io import load_npz
+from paperrepro.learning.dataset import DatasetError
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
-from paperrepro.report import paper
 from paperrepro.robot.model import N_JOINTS
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
 REQUIRED = ("cycle", "S", "G", "targets", "steps", "status", "reason", "run")
 KEPT_STATUSES = ("reached", "time_limit")
-
-
-class DatasetError(ValueError):
-    """A run or dataset file that cannot be used (one-line message naming the file)."""
 
 
 def load_run(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
@@ -104,29 +100,3 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[np.ndarray, np.ndarr
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
     }
     return x, y, summary
-
-
-def save_dataset(x: np.ndarray, y: np.ndarray, summary: dict, npz: Path, summary_json: Path):
-    """Write ``cycles.npz`` and ``summary.json`` atomically."""
-    save_npz(npz, X=x, Y=y)
-    write_text(summary_json, json.dumps(summary, indent=2) + "\n")
-
-
-def load_dataset(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Read ``cycles.npz``: X ``(n, 4)`` and Y ``(n, 240, 12)``, checked."""
-    path = Path(path)
-    data = load_npz(path, DatasetError, "dataset file", " (run the clean_dataset rule)")
-    if "X" not in data or "Y" not in data:
-        raise DatasetError(f"{path}: a dataset file holds X and Y, this one {sorted(data)}")
-    x, y = data["X"], data["Y"]
-    if (
-        x.ndim != 2
-        or x.shape[1] != 4
-        or y.ndim != 3
-        or y.shape[0] != x.shape[0]
-        or y.shape[2] != N_JOINTS
-    ):
-        raise DatasetError(
-            f"{path}: X {x.shape} and Y {y.shape}: expected (n, 4) and (n, samples, {N_JOINTS})"
-        )
-    return x, y

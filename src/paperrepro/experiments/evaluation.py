@@ -9,9 +9,9 @@ generator seeded with (``eval.seed``, 0, t), so CM and PM (at every milestone) m
 perturbations in trial t, and trial t is the same on every machine.
 
 **Held-out pairs.** ``eval.heldout_pairs`` start/goal pairs from the stream
-``eval.heldout_seed`` (drawn like the dataset's runs, :func:`paperrepro.sim.pairs.start_goal`,
-over ``datagen``'s distance range), which no training run used; pair i is perturbed from
-(``eval.seed``, 1, i).
+``eval.heldout_seed`` (drawn like the dataset's runs,
+:func:`paperrepro.experiments.pairs.start_goal`, over ``datagen``'s distance range), which
+no training run used; pair i is perturbed from (``eval.seed``, 1, i).
 
 Every walk runs in a fresh world, so a walk does not depend on the ones before it.
 """
@@ -25,11 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from paperrepro.config import Config, ConfigError, EvalSetup
+from paperrepro.experiments.datagen import run_start_goal
+from paperrepro.experiments.pairs import start_goal
+from paperrepro.learning.joint_models import choose_folds, load_joint_models
 from paperrepro.planning.gait import nominal_stance
-from paperrepro.sim.datagen import run_start_goal
-from paperrepro.sim.pairs import start_goal
+from paperrepro.sim.policies import ModelPolicy, PlannerPolicy
 from paperrepro.sim.records import save_walk
-from paperrepro.sim.walker import CycleCommand, PlannerPolicy, Policy, WalkResult, walk
+from paperrepro.sim.walker import CycleCommand, Policy, WalkResult, walk
 from paperrepro.sim.world import Measurement, World
 
 METHODS = ("cm", "pm")
@@ -113,12 +115,6 @@ def make_policy(
         raise ValueError(f"method {method!r}: expected one of {METHODS}")
     if models_dir is None or epochs is None:
         raise ValueError("method 'pm' needs the models directory and the epochs milestone")
-    from paperrepro.learning.policy import (
-        ModelPolicy,
-        choose_folds,
-        load_joint_models,
-    )
-
     folds = choose_folds(models_dir, epochs, cfg.eval.fold_rule, cfg.eval.fold)
     return ModelPolicy(cfg, load_joint_models(models_dir, epochs, folds))
 

@@ -1,7 +1,7 @@
 """Many seeded walks: random start/goal pairs, walked in parallel worlds, summarised.
 
-``python -m paperrepro.sim.campaign pairs=100 seed=123 [processes=2] [min_cm=20] [max_cm=100]
-[KEY=VALUE ...]`` walks ``pairs`` seeded start/goal pairs (:mod:`paperrepro.sim.pairs`:
+``python -m paperrepro.apps.campaign pairs=100 seed=123 [processes=2] [min_cm=20] [max_cm=100]
+[KEY=VALUE ...]`` walks ``pairs`` seeded start/goal pairs (:mod:`paperrepro.experiments.pairs`:
 start in [-1, 1]^2 m, any direction, min_cm to max_cm apart) with the conventional method,
 prints one line per walk to stderr, and as the last stdout line one JSON object: statuses,
 success count, centre-of-pressure check, D, tilt and planning time.
@@ -19,13 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import ConfigError, compose
-from paperrepro.sim.pairs import random_pairs
+from paperrepro.experiments.pairs import random_pairs
 
 
 def _walk_pair(args: tuple[list[str], list[float], list[float]]) -> dict:
-    from paperrepro.walk import WalkOptions, walk_once
-
     overrides, start, goal = args
     cfg = compose(overrides)
     with tempfile.TemporaryDirectory(prefix="paperrepro-campaign-") as tmp:

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from paperrepro.config import ConfigError, compose
-from paperrepro.robot.urdf import write_urdf
-from paperrepro.sim.evaluation import (
+from paperrepro.experiments.evaluation import (
     NoisyTargets,
     heldout_pairs,
     make_policy,
@@ -20,6 +19,7 @@ from paperrepro.sim.evaluation import (
     perturbed_walk,
     run_walks,
 )
+from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.records import WalkRecordError, load_walk
 from paperrepro.sim.walker import STATUSES, CycleCommand
 

@@ -1,38 +1,26 @@
-"""The proposed method (PM): twelve joint models map (S, G) to one cycle of joint targets.
+"""The proposed method's twelve joint models (Sec. 5): loaded once, evaluated as one array pass.
 
 Each joint's Table-4 MLP is loaded once from its fold's ``.keras`` file
 (``models/joint{j}/epochs{E}/fold{f}.keras``); its weights are then stacked into arrays and a
 cycle is one batched forward pass of all twelve in NumPy, with no framework call per cycle:
 x (4,) -> ReLU(x W1 + b1) -> ReLU(. W2 + b2) -> . W3 + b3 = 240 targets per joint.
-``tests/learning/test_policy.py`` checks it against ``model.predict``.
+``tests/learning/test_joint_models.py`` checks it against ``model.predict``.
 
 Which fold serves each joint is ``eval.fold_rule``: ``fixed`` takes fold ``eval.fold`` for
 every joint, ``best`` each joint's fold with the lowest held-out RMSE in its ``metrics.json``.
-
-The stance of a PM cycle (which feet bear weight, used only for the centre-of-pressure check)
-is read from the commanded feet themselves: a foot swings where its commanded height, from
-the forward kinematics of the targets, is more than a quarter of ``planner.gait.swing_height``
-above its median height in the cycle.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from paperrepro.config import Config, WalkSetup
-from paperrepro.robot import kinematics
-from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, RobotModel
-from paperrepro.sim.walker import CycleCommand
-from paperrepro.sim.world import Measurement
-
-SWING_FRACTION = 0.25  # of swing_height: the commanded lift that marks a swing foot
+from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 
 
 class ModelFileError(FileNotFoundError):
@@ -138,26 +126,3 @@ def load_joint_models(
         weights.append(w)
         sources.append(str(path))
     return JointModels.from_weights(weights, sources)
-
-
-def commanded_stance(model: RobotModel, targets: np.ndarray, swing_height: float) -> np.ndarray:
-    """``(n, 4)`` bool: the feet the targets ``(n, 12)`` keep down (see the module docstring)."""
-    feet = kinematics.forward(model, targets, np.zeros(6))  # (n, 4, 3), body frame
-    lift = feet[..., 2] - np.median(feet[..., 2], axis=0)
-    return lift <= SWING_FRACTION * swing_height
-
-
-class ModelPolicy:
-    """The proposed method: each cycle's targets are the joint models' output for (S, G)."""
-
-    def __init__(self, cfg: Config | WalkSetup, models: JointModels):
-        self.models = models
-        self.robot = RobotModel.from_config(cfg.robot)
-        self.swing_height = cfg.planner.gait.swing_height
-
-    def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
-        t0 = time.perf_counter()
-        targets = self.models.cycle(state.base_pos[:2], np.asarray(goal, dtype=float))
-        compute = time.perf_counter() - t0
-        stance = commanded_stance(self.robot, targets, self.swing_height)
-        return CycleCommand(targets, stance, compute)

@@ -1,0 +1,129 @@
+"""Walk once: ``python -m paperrepro.walk method=cm|pm start=[0,0] goal=[0,-0.25] [KEY=VALUE ...]``.
+
+This command's own options: ``method`` (``cm``, the planner online; ``pm``, the joint models),
+``start`` and ``goal`` (default ``eval.start`` and ``eval.goal``), ``gui``, and for PM
+``epochs`` (the milestone, default the nearest of ``train.epochs`` to ``eval.epochs``) and
+``models`` (default ``results/{exp}/models``; the fold is ``eval.fold_rule`` and
+``eval.fold``); ``trial=t`` applies evaluation trial t's seeded perturbation (default: none).
+Every other argument is a Hydra override of the experiment's config. Progress goes to stderr,
+one line per cycle; the last stdout line is one JSON object with the walk's figures.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from paperrepro.config import (
+    Config,
+    ConfigError,
+    build,
+    choice,
+    compose,
+    flag,
+    nearest_milestone,
+    span,
+)
+from paperrepro.experiments.evaluation import make_policy, perturbation, perturbed_walk
+from paperrepro.learning.backend import configure
+from paperrepro.learning.joint_models import ModelFileError
+from paperrepro.robot.urdf import write_urdf
+from paperrepro.sim.walker import WalkResult
+
+
+@dataclass(frozen=True)
+class WalkOptions:
+    method: str = choice("cm", "pm", doc="cm: the planner online; pm: the joint models")
+    start: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
+    goal: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
+    gui: bool = flag(doc="open PyBullet's window when a display exists")
+    epochs: int = span(1, 100000, doc="PM: the milestone of train.epochs", default=1)
+    trial: int = span(0, 1000, doc="apply trial t's perturbation (0: none)", default=0)
+    models: str = field(default="", metadata={"doc": "PM: the models directory"})
+
+
+OPTION_KEYS = tuple(WalkOptions.__dataclass_fields__)
+
+
+def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
+    """Split the command line into this command's options and config overrides."""
+    import yaml
+
+    own: dict = {}
+    overrides = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and key in OPTION_KEYS:
+            own[key] = yaml.safe_load(value)
+        elif not sep:
+            raise ConfigError(f"argument '{arg}': expected KEY=VALUE")
+        else:
+            overrides.append(arg)
+    cfg = compose(overrides)
+    values = {
+        "method": "cm",
+        "start": list(cfg.eval.start),
+        "goal": list(cfg.eval.goal),
+        "gui": False,
+        "epochs": nearest_milestone(cfg.train.epochs, cfg.eval.epochs),
+        "models": f"results/{cfg.exp}/models",
+        "trial": 0,
+    }
+    values.update(own)
+    options = build(WalkOptions, values)
+    if options.method == "pm" and options.epochs not in cfg.train.epochs:
+        raise ConfigError(
+            f"epochs={options.epochs}: expected a milestone of train.epochs "
+            f"{list(cfg.train.epochs)}"
+        )
+    return options, cfg
+
+
+def walk_once(options: WalkOptions, cfg: Config, workdir: Path, progress=None) -> WalkResult:
+    """One walk of ``options.method`` in a fresh world built from ``cfg``."""
+    urdf = workdir / "robot.urdf"
+    write_urdf(cfg.robot, urdf)
+    if options.method == "pm":
+        configure(cfg.train.backend, 1)
+    policy = make_policy(cfg, options.method, options.models, options.epochs)
+    pert = perturbation(cfg, "trials", options.trial - 1) if options.trial else None
+    return perturbed_walk(
+        cfg, policy, urdf, np.array(options.start), np.array(options.goal), pert,
+        progress=progress, gui=options.gui,
+    )  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in ("-h", "--help"):
+        print(__doc__.strip())
+        return 0
+    try:
+        options, cfg = parse_args(args)
+    except ConfigError as exc:
+        print(f"paperrepro.walk: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"walk: method={options.method} start={list(options.start)} goal={list(options.goal)}",
+        file=sys.stderr,
+    )
+    with tempfile.TemporaryDirectory(prefix="paperrepro-walk-") as tmp:
+        try:
+            result = walk_once(options, cfg, Path(tmp), lambda line: print(line, file=sys.stderr))
+        except ModelFileError as exc:
+            print(f"paperrepro.walk: {exc}", file=sys.stderr)
+            return 2
+    print(f"walk: {result.status}: {result.reason}", file=sys.stderr)
+    meta = {"method": options.method, "epochs": options.epochs if options.method == "pm" else None}
+    print(json.dumps({**meta, **result.summary()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
