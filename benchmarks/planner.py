@@ -25,6 +25,7 @@ from paperrepro.config import compose
 from paperrepro.planning import com_qp
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
 from paperrepro.planning.quintic import basis, cost_matrix
+from paperrepro.robot.stance import Robot
 
 PAIRS = [((0.0, 0.0), (0.0, -0.25)), ((0.0, 0.0), (0.8, 0.3)), ((0.5, -0.5), (-0.3, 0.2))]
 REPEATS = 5
@@ -38,8 +39,8 @@ class DenseBaselinePlanner(CrawlPlanner):
         durations = self._durations(shift)
         n = len(durations)
         nv = 12 * n
-        h_com, g = self.com_height, self.cfg.sim.gravity
-        samples = self.cfg.planner.qp.zmp_samples_per_segment
+        h_com, g = self.com_height, self.gravity
+        samples = self.cfg.qp.zmp_samples_per_segment
         P = np.zeros((nv, nv))
         rows, rhs = [], []
 
@@ -116,7 +117,9 @@ def main() -> None:
             states += [(c.start, result.goal) for c in result.cycles]
             sim_s += result.sim_time_s
             physics_s += result.physics_s
-    planner, baseline = CrawlPlanner(cfg), DenseBaselinePlanner(cfg)
+    robot = Robot.from_config(cfg.robot, cfg.planner.gait)
+    planner = CrawlPlanner(cfg.planner, robot, cfg.sim.gravity)
+    baseline = DenseBaselinePlanner(cfg.planner, robot, cfg.sim.gravity)
     ours, base, qps = [], [], []
     for state, goal in states:
         t_ours, plan = median_plan_s(planner, state, goal)

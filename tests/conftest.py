@@ -17,6 +17,7 @@ configure("jax", 1)
 
 from paperrepro.config import Config, compose  # noqa: E402
 from paperrepro.robot.model import RobotModel  # noqa: E402
+from paperrepro.robot.stance import Robot  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -29,6 +30,12 @@ def cfg() -> Config:
 @pytest.fixture(scope="session")
 def model(cfg: Config) -> RobotModel:
     return RobotModel.from_config(cfg.robot)
+
+
+@pytest.fixture(scope="session")
+def robot(cfg: Config) -> Robot:
+    """The default robot with its nominal stance."""
+    return Robot.from_config(cfg.robot, cfg.planner.gait)
 
 
 @pytest.fixture

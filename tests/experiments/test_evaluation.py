@@ -19,24 +19,25 @@ from paperrepro.experiments.evaluation import (
     perturbed_walk,
     run_walks,
 )
+from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.records import WalkRecordError, load_walk
 from paperrepro.sim.walker import STATUSES, CycleCommand
 
 
 def test_trial_perturbations_are_seeded_shared_and_distinct(cfg) -> None:
-    a, b = perturbation(cfg, "trials", 0), perturbation(cfg, "trials", 0)
+    a, b = perturbation(cfg.eval, "trials", 0), perturbation(cfg.eval, "trials", 0)
     np.testing.assert_array_equal(a.start_offset, b.start_offset)
     np.testing.assert_array_equal(a.joint_offsets, b.joint_offsets)
-    other = perturbation(cfg, "trials", 1)
+    other = perturbation(cfg.eval, "trials", 1)
     assert not np.allclose(a.start_offset, other.start_offset)
-    heldout = perturbation(cfg, "heldout", 0)
+    heldout = perturbation(cfg.eval, "heldout", 0)
     assert not np.allclose(a.joint_offsets, heldout.joint_offsets)
     # The configured spreads: 200 draws of the 12 joint offsets have sd near 0.01 rad.
-    offsets = np.array([perturbation(cfg, "trials", t).joint_offsets for t in range(200)])
+    offsets = np.array([perturbation(cfg.eval, "trials", t).joint_offsets for t in range(200)])
     assert offsets.std() == pytest.approx(cfg.eval.jitter_joints, rel=0.1)
     still = compose(["eval.jitter_xy=0", "eval.jitter_joints=0"])
-    assert not perturbation(still, "trials", 3).start_offset.any()
+    assert not perturbation(still.eval, "trials", 3).start_offset.any()
 
 
 def test_noisy_targets_add_the_configured_noise_and_keep_the_rest() -> None:
@@ -103,9 +104,11 @@ def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path
     from paperrepro.config import load_config
 
     cfg = load_config(tiny_results / "config.yaml")
-    policy = make_policy(cfg, "pm", tiny_results / "models", 4)
+    robot = Robot.from_config(cfg.robot, cfg.planner.gait)
+    policy = make_policy(cfg, robot, "pm", tiny_results / "models", 4)
     urdf = tiny_results / "robot" / "robot.urdf"
-    result = perturbed_walk(cfg, policy, urdf, np.array([0.0, 0.0]), np.array([0.0, -0.25]), None)
+    start, goal = np.array([0.0, 0.0]), np.array([0.0, -0.25])
+    result = perturbed_walk(cfg, robot, policy, urdf, start, goal, None)
     assert result.status in STATUSES and result.cycles
     for cycle in result.cycles:  # each cycle's targets are the models' output for its (S, G)
         expected = policy.models.cycle(cycle.start.base_pos[:2], result.goal)

@@ -16,7 +16,7 @@ from paperrepro.learning.joint_models import (
     load_joint_models,
 )
 from paperrepro.learning.model import table4_model
-from paperrepro.planning.gait import nominal_stance
+from paperrepro.planning.planner import CrawlPlanner
 from paperrepro.robot.model import N_JOINTS
 from paperrepro.sim.policies import commanded_stance
 
@@ -91,13 +91,11 @@ def test_fold_rule_best_takes_each_joints_lowest_test_rmse(tmp_path) -> None:
         choose_folds(tmp_path, EPOCHS, "best", 0)
 
 
-def test_commanded_stance_finds_the_planners_swing_legs(cfg, model) -> None:
-    from paperrepro.planning.planner import CrawlPlanner
-
-    stance = nominal_stance(cfg)
+def test_commanded_stance_finds_the_planners_swing_legs(cfg, model, robot) -> None:
+    stance = robot.stance
     held = np.tile(stance.angles, (240, 1))
     assert commanded_stance(model, held, cfg.planner.gait.swing_height).all()
-    planner = CrawlPlanner(cfg)
+    planner = CrawlPlanner(cfg.planner, robot, cfg.sim.gravity)
     feet = stance.offsets.copy()
     pose = np.r_[0.0, 0.0, stance.body_height, 0.0, 0.0, 0.0]
     plan = planner.plan_cycle(pose, stance.angles, np.zeros(3), feet, np.array([0.0, -0.25]))

@@ -11,15 +11,21 @@ from paperrepro.planning.planner import CrawlPlanner, PlanningError
 from paperrepro.planning.zmp import support_polygon
 from paperrepro.robot import kinematics as K
 from paperrepro.robot.kinematics import UnreachableError
+from paperrepro.robot.stance import Robot
+
+
+def planner_for(cfg: Config) -> CrawlPlanner:
+    robot = Robot.from_config(cfg.robot, cfg.planner.gait)
+    return CrawlPlanner(cfg.planner, robot, cfg.sim.gravity)
 
 
 @pytest.fixture(scope="module")
 def planner(cfg: Config) -> CrawlPlanner:
-    return CrawlPlanner(cfg)
+    return planner_for(cfg)
 
 
 def at_rest(planner: CrawlPlanner, xy=(0.0, 0.0)):
-    pose = np.array([*xy, planner.cfg.planner.gait.hip_height, 0.0, 0.0, 0.0])
+    pose = np.array([*xy, planner.cfg.gait.hip_height, 0.0, 0.0, 0.0])
     return pose, planner.stance.angles, np.zeros(3), planner.stance.offsets + pose[:3]
 
 
@@ -54,8 +60,8 @@ def test_planned_zmp_holds_between_samples(planner: CrawlPlanner) -> None:
         halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
         halfplanes.append(support_polygon(np.delete(feet, leg, axis=0)[:, :2]).halfplanes)
         feet[leg] = plan.feet[-1, leg]
-    dense = 10 * planner.cfg.planner.qp.zmp_samples_per_segment
-    margin = planner.cfg.planner.qp.zmp_margin
+    dense = 10 * planner.cfg.qp.zmp_samples_per_segment
+    margin = planner.cfg.qp.zmp_margin
     assert com_qp.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-6
 
 
@@ -73,12 +79,12 @@ def test_pruned_miqp_equals_brute_force(planner: CrawlPlanner, goal) -> None:
 
 def test_plans_are_deterministic(planner: CrawlPlanner) -> None:
     a = planner.plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
-    b = CrawlPlanner(planner.cfg).plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
+    b = planner_for(compose()).plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
     np.testing.assert_array_equal(a.joint_targets, b.joint_targets)
 
 
 def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
-    tight = CrawlPlanner(compose(["planner.qp.zmp_margin=0.2"]))
+    tight = planner_for(compose(["planner.qp.zmp_margin=0.2"]))
     with pytest.raises(PlanningError) as info:
         tight.plan_cycle(*at_rest(tight), np.array([0.0, -0.5]))
     message = str(info.value)
@@ -89,4 +95,4 @@ def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
 
 def test_unreachable_stance_is_one_line_naming_the_leg() -> None:
     with pytest.raises(UnreachableError, match=r"^leg 1: foot 0\.\d+ m out of reach"):
-        CrawlPlanner(compose(["planner.gait.foot_reach=0.45"]))
+        planner_for(compose(["planner.gait.foot_reach=0.45"]))

@@ -9,9 +9,9 @@ import pybullet as pb
 import pytest
 
 from paperrepro.config import Config, compose
-from paperrepro.planning.gait import nominal_stance
 from paperrepro.robot import kinematics as K
 from paperrepro.robot.model import RobotModel, joint_index
+from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.world import Execution, World, interpolate_targets
 
@@ -23,6 +23,11 @@ def urdf(tmp_path_factory) -> str:
     path = tmp_path_factory.mktemp("robot") / "robot.urdf"
     write_urdf(compose().robot, path)
     return str(path)
+
+
+def open_world(cfg: Config, urdf: str, gui: bool = False) -> World:
+    robot = Robot.from_config(cfg.robot, cfg.planner.gait)
+    return World(cfg.sim, robot, urdf, cfg.planner.gait.control_rate_hz, gui=gui)
 
 
 def config(actuator: str = "position") -> Config:
@@ -42,7 +47,7 @@ def hold(q: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 def shift_then_lift_leg1(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """0.5 s body shift 4 cm away from leg 1, 0.5 s lifting leg 1 (j2 -0.2 rad), 0.25 s hold."""
     model = RobotModel.from_config(cfg.robot)
-    offsets = nominal_stance(cfg).offsets
+    offsets = Robot.from_config(cfg.robot, cfg.planner.gait).stance.offsets
     h = cfg.planner.gait.hip_height
     feet = offsets + np.array([0.0, 0.0, h])
     ramp = 0.5 * (1 - np.cos(np.pi * np.linspace(0.0, 1.0, 30)))  # smooth 0 -> 1
@@ -65,10 +70,10 @@ def shift_then_lift_leg1(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("actuator", ACTUATORS)
 def test_held_nominal_stance_stays_put(urdf, actuator: str) -> None:
     cfg = config(actuator)
-    stance = nominal_stance(cfg)
+    stance = Robot.from_config(cfg.robot, cfg.planner.gait).stance
     offsets, q = stance.offsets, stance.angles
     h = cfg.planner.gait.hip_height
-    with World(cfg, urdf) as world:
+    with open_world(cfg, urdf) as world:
         world.reset([0.2, -0.1], 0.0, q)
         ex = world.execute(*hold(q, 60))  # 1 s
         end = world.measure()
@@ -86,10 +91,10 @@ def test_held_nominal_stance_stays_put(urdf, actuator: str) -> None:
 
 def test_cop_inside_needs_three_stance_feet(urdf) -> None:
     cfg = config()
-    q = nominal_stance(cfg).angles
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
     stance = np.zeros((10, 4), dtype=bool)
     stance[:, [0, 2]] = True  # two feet span no polygon
-    with World(cfg, urdf) as world:
+    with open_world(cfg, urdf) as world:
         world.reset([0.0, 0.0], 0.0, q)
         ex = world.execute(np.tile(q, (10, 1)), stance)
     assert ex.foot_contact.all() and np.isfinite(ex.cop).all()
@@ -99,10 +104,10 @@ def test_cop_inside_needs_three_stance_feet(urdf) -> None:
 def test_reset_places_the_robot_and_measure_agrees_with_the_kinematics(urdf) -> None:
     cfg = config()
     model = RobotModel.from_config(cfg.robot)
-    stance = nominal_stance(cfg)
+    stance = Robot.from_config(cfg.robot, cfg.planner.gait).stance
     offsets, q = stance.offsets, stance.angles
     yaw = 0.7
-    with World(cfg, urdf) as world:
+    with open_world(cfg, urdf) as world:
         m = world.reset([1.0, 2.0], yaw, q, settle_s=0.25)
     assert m.sim_time_s == pytest.approx(0.25)
     assert m.base_pos == pytest.approx([1.0, 2.0, cfg.planner.gait.hip_height], abs=0.003)
@@ -123,8 +128,8 @@ def test_reset_places_the_robot_and_measure_agrees_with_the_kinematics(urdf) -> 
 def lift_leg1(cfg, urdf):
     """Shift onto legs 2-4, then lift leg 1; returns the execution, final state and stance."""
     targets, stance = shift_then_lift_leg1(cfg)
-    with World(cfg, urdf) as world:
-        world.reset([0.0, 0.0], 0.0, nominal_stance(cfg).angles)
+    with open_world(cfg, urdf) as world:
+        world.reset([0.0, 0.0], 0.0, Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles)
         ex = world.execute(targets, stance)
         return ex, world.measure(), stance
 
@@ -172,9 +177,9 @@ def test_interpolate_targets_is_linear_within_each_sample() -> None:
 
 def test_execute_commands_the_interpolated_targets_every_physics_step(urdf) -> None:
     cfg = config()
-    q = nominal_stance(cfg).angles
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
     steps = round(cfg.sim.physics_hz / cfg.planner.gait.control_rate_hz)
-    with World(cfg, urdf) as world:
+    with open_world(cfg, urdf) as world:
         world.reset([0.0, 0.0], 0.0, q)
         sent: list[list[float]] = []
         original = world._command
@@ -203,12 +208,12 @@ def test_execute_commands_the_interpolated_targets_every_physics_step(urdf) -> N
 @pytest.mark.parametrize("actuator", ACTUATORS)
 def test_folding_all_legs_is_a_fall_by_height(urdf, actuator: str) -> None:
     cfg = config(actuator)
-    q = nominal_stance(cfg).angles
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
     targets = np.tile(q, (60, 1))
     femurs = [joint_index(leg, 2) for leg in range(1, 5)]
     targets[:30, femurs] += np.linspace(0.0, 1.0, 30)[:, None] * (-1.4 - q[femurs])
     targets[30:, femurs] = -1.4  # femurs up: the body sinks to the ground
-    with World(cfg, urdf) as world:
+    with open_world(cfg, urdf) as world:
         world.reset([0.0, 0.0], 0.0, q)
         ex = world.execute(targets, np.ones((60, 4), dtype=bool), 0.6, 0.05)
     assert ex.fell and 0 < ex.samples < 60
@@ -222,8 +227,8 @@ def test_folding_all_legs_is_a_fall_by_height(urdf, actuator: str) -> None:
 
 def test_a_big_roll_is_a_fall_at_the_first_sample(urdf) -> None:
     cfg = config()
-    q = nominal_stance(cfg).angles
-    with World(cfg, urdf) as world:
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
+    with open_world(cfg, urdf) as world:
         world.reset([0.0, 0.0], 0.0, q)
         quat = pb.getQuaternionFromEuler([1.0, 0.0, 0.0])
         pb.resetBasePositionAndOrientation(
@@ -236,8 +241,8 @@ def test_a_big_roll_is_a_fall_at_the_first_sample(urdf) -> None:
 
 def test_no_fall_gives_no_reason(urdf) -> None:
     cfg = config()
-    q = nominal_stance(cfg).angles
-    with World(cfg, urdf) as world:
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
+    with open_world(cfg, urdf) as world:
         world.reset([0.0, 0.0], 0.0, q, settle_s=0.1)
         ex = world.execute(*hold(q, 5))
     assert not ex.fell and ex.fall_reason is None and ex.samples == 5
@@ -250,11 +255,11 @@ def test_no_fall_gives_no_reason(urdf) -> None:
 @pytest.mark.parametrize("actuator", ACTUATORS)
 def test_two_fresh_worlds_give_identical_executions(urdf, actuator: str) -> None:
     cfg = config(actuator)
-    q = nominal_stance(cfg).angles
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
     targets, stance = shift_then_lift_leg1(cfg)
     runs = []
     for _ in range(2):
-        with World(cfg, urdf) as world:
+        with open_world(cfg, urdf) as world:
             world.reset([0.1, 0.1], 0.3, q)
             runs.append((world.execute(targets, stance), world.measure()))
     (a, ma), (b, mb) = runs
@@ -275,14 +280,14 @@ def test_two_fresh_worlds_give_identical_executions(urdf, actuator: str) -> None
 def test_rates_that_do_not_divide_are_refused(urdf) -> None:
     cfg = compose(["sim.physics_hz=250"])
     with pytest.raises(ValueError, match=r"physics_hz=250.*control_rate_hz=60") as err:
-        World(cfg, urdf)
+        open_world(cfg, urdf)
     assert "\n" not in str(err.value)
 
 
 def test_bad_execute_inputs_are_refused(urdf) -> None:
     cfg = config()
-    q = nominal_stance(cfg).angles
-    with World(cfg, urdf) as world:
+    q = Robot.from_config(cfg.robot, cfg.planner.gait).stance.angles
+    with open_world(cfg, urdf) as world:
         with pytest.raises(RuntimeError, match="before reset"):
             world.execute(np.tile(q, (3, 1)), np.ones((3, 4), dtype=bool))
         world.reset([0.0, 0.0], 0.0, q, settle_s=0.0)
@@ -298,6 +303,6 @@ def test_bad_execute_inputs_are_refused(urdf) -> None:
 
 def test_gui_without_a_display_falls_back_to_direct(urdf, monkeypatch, capsys) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
-    with World(config(), urdf, gui=True) as world:
+    with open_world(config(), urdf, gui=True) as world:
         assert pb.getConnectionInfo(world.client)["connectionMethod"] == pb.DIRECT
     assert "DISPLAY" in capsys.readouterr().err

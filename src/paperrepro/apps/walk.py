@@ -26,6 +26,7 @@ from paperrepro.config import (
     build,
     choice,
     compose,
+    eval_setup,
     flag,
     nearest_milestone,
     span,
@@ -33,6 +34,7 @@ from paperrepro.config import (
 from paperrepro.experiments.evaluation import make_policy, perturbation, perturbed_walk
 from paperrepro.learning.backend import configure
 from paperrepro.learning.joint_models import ModelFileError
+from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkResult
 
@@ -91,10 +93,12 @@ def walk_once(options: WalkOptions, cfg: Config, workdir: Path, progress=None) -
     write_urdf(cfg.robot, urdf)
     if options.method == "pm":
         configure(cfg.train.backend, 1)
-    policy = make_policy(cfg, options.method, options.models, options.epochs)
-    pert = perturbation(cfg, "trials", options.trial - 1) if options.trial else None
+    setup = eval_setup(cfg)
+    robot = Robot.from_config(setup.robot, setup.planner.gait)
+    policy = make_policy(setup, robot, options.method, options.models, options.epochs)
+    pert = perturbation(setup.eval, "trials", options.trial - 1) if options.trial else None
     return perturbed_walk(
-        cfg, policy, urdf, np.array(options.start), np.array(options.goal), pert,
+        setup, robot, policy, urdf, np.array(options.start), np.array(options.goal), pert,
         progress=progress, gui=options.gui,
     )  # fmt: skip
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from paperrepro.config import DatagenConfig, WalkSetup
 from paperrepro.experiments.pairs import start_goal
-from paperrepro.planning.gait import nominal_stance
-from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
+from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
 from paperrepro.planning.zmp import signed_margin, support_polygon
+from paperrepro.robot.stance import Robot
 from paperrepro.sim.policies import PlannerPolicy
 from paperrepro.sim.walker import WalkResult, walk
 from paperrepro.sim.world import World
@@ -108,7 +108,9 @@ def generate_run(
     reason, not an exception.
     """
     start, goal = run_start_goal(setup, datagen, run)
-    with World(setup, urdf_path) as world:
-        policy = PlannerPolicy(setup)
-        result = walk(world, policy, setup, start, goal, nominal_stance(setup).angles)
+    robot = Robot.from_config(setup.robot, setup.planner.gait)
+    rate = setup.planner.gait.control_rate_hz
+    with World(setup.sim, robot, urdf_path, rate) as world:
+        policy = PlannerPolicy(CrawlPlanner(setup.planner, robot, setup.sim.gravity))
+        result = walk(world, policy, setup.eval, start, goal, robot.stance.angles)
     return record(setup, run, result)

@@ -24,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from paperrepro.config import Config, ConfigError, EvalSetup
+from paperrepro.config import ConfigError, EvalConfig, EvalSetup
 from paperrepro.experiments.datagen import run_start_goal
 from paperrepro.experiments.pairs import start_goal
 from paperrepro.learning.joint_models import choose_folds, load_joint_models
-from paperrepro.planning.gait import nominal_stance
+from paperrepro.planning.planner import CrawlPlanner
+from paperrepro.robot.stance import Robot
 from paperrepro.sim.policies import ModelPolicy, PlannerPolicy
 from paperrepro.sim.records import save_walk
 from paperrepro.sim.walker import CycleCommand, Policy, WalkResult, walk
@@ -56,9 +57,8 @@ class Perturbation:
         }
 
 
-def perturbation(cfg: Config | EvalSetup, walk_set: str, index: int) -> Perturbation:
+def perturbation(ev: EvalConfig, walk_set: str, index: int) -> Perturbation:
     """The seeded perturbation of walk ``index`` of ``walk_set`` (``trials`` or ``heldout``)."""
-    ev = cfg.eval
     seed = (ev.seed, SETS[walk_set], int(index))
     rng = np.random.default_rng(seed)
     offset = rng.normal(0.0, ev.jitter_xy, size=2)
@@ -82,16 +82,16 @@ class NoisyTargets:
         return CycleCommand(noisy, command.stance, command.compute_s, command.plan)
 
 
-def heldout_pairs(cfg: Config | EvalSetup) -> np.ndarray:
+def heldout_pairs(setup: EvalSetup) -> np.ndarray:
     """The held-out pairs ``(n, 2, 2)`` (start, goal) in m; none is a training run's."""
-    dg, ev = cfg.datagen, cfg.eval
+    dg, ev = setup.datagen, setup.eval
     pairs = np.array(
         [
             start_goal(ev.heldout_seed, i, dg.min_distance, dg.max_distance)
             for i in range(ev.heldout_pairs)
         ]
     ).reshape(-1, 2, 2)
-    training = np.array([run_start_goal(cfg, dg, r) for r in range(dg.runs)]).reshape(-1, 1, 4)
+    training = np.array([run_start_goal(setup, dg, r) for r in range(dg.runs)]).reshape(-1, 1, 4)
     clash = np.all(np.isclose(pairs.reshape(1, -1, 4), training, atol=1e-9), axis=2)
     if clash.any():
         run, pair = np.argwhere(clash)[0]
@@ -103,24 +103,27 @@ def heldout_pairs(cfg: Config | EvalSetup) -> np.ndarray:
 
 
 def make_policy(
-    cfg: Config | EvalSetup,
+    setup: EvalSetup,
+    robot: Robot,
     method: str,
     models_dir: str | os.PathLike[str] | None,
     epochs: int | None,
 ) -> Policy:
     """CM (the planner online) or PM (the joint models at milestone ``epochs``)."""
     if method == "cm":
-        return PlannerPolicy(cfg)
+        return PlannerPolicy(CrawlPlanner(setup.planner, robot, setup.sim.gravity))
     if method != "pm":
         raise ValueError(f"method {method!r}: expected one of {METHODS}")
     if models_dir is None or epochs is None:
         raise ValueError("method 'pm' needs the models directory and the epochs milestone")
-    folds = choose_folds(models_dir, epochs, cfg.eval.fold_rule, cfg.eval.fold)
-    return ModelPolicy(cfg, load_joint_models(models_dir, epochs, folds))
+    folds = choose_folds(models_dir, epochs, setup.eval.fold_rule, setup.eval.fold)
+    models = load_joint_models(models_dir, epochs, folds)
+    return ModelPolicy(models, robot, setup.planner.gait.swing_height)
 
 
 def perturbed_walk(
-    cfg: Config | EvalSetup,
+    setup: EvalSetup,
+    robot: Robot,
     policy: Policy,
     urdf: str | os.PathLike[str],
     start: np.ndarray,
@@ -130,17 +133,18 @@ def perturbed_walk(
     gui: bool = False,
 ) -> WalkResult:
     """One walk in a fresh world, under ``pert`` (none: the unperturbed walk)."""
-    angles = nominal_stance(cfg).angles
+    angles = robot.stance.angles
     if pert is not None:
         start = np.asarray(start, dtype=float) + pert.start_offset
         angles = angles + pert.joint_offsets
         policy = NoisyTargets(policy, pert.target_noise, pert.seed)
-    with World(cfg, urdf, gui=gui) as world:
-        return walk(world, policy, cfg, start, goal, angles, progress=progress)
+    rate = setup.planner.gait.control_rate_hz
+    with World(setup.sim, robot, urdf, rate, gui=gui) as world:
+        return walk(world, policy, setup.eval, start, goal, angles, progress=progress)
 
 
 def run_walks(
-    cfg: Config | EvalSetup,
+    setup: EvalSetup,
     method: str,
     walk_set: str,
     urdf: str | os.PathLike[str],
@@ -155,19 +159,21 @@ def run_walks(
     ``eval.heldout_pairs``. Returns the summaries in order.
     """
     if walk_set == "trials":
-        pairs = np.tile(np.array([cfg.eval.start, cfg.eval.goal]), (cfg.eval.trials, 1, 1))
+        ev = setup.eval
+        pairs = np.tile(np.array([ev.start, ev.goal]), (ev.trials, 1, 1))
     elif walk_set == "heldout":
-        pairs = heldout_pairs(cfg)
+        pairs = heldout_pairs(setup)
     else:
         raise ValueError(f"walk set {walk_set!r}: expected one of {tuple(SETS)}")
     if len(outputs) != len(pairs):
         raise ValueError(f"{len(outputs)} outputs for {len(pairs)} walks of {walk_set}")
-    policy = make_policy(cfg, method, models_dir, epochs)
-    rate = cfg.planner.gait.control_rate_hz
+    robot = Robot.from_config(setup.robot, setup.planner.gait)
+    policy = make_policy(setup, robot, method, models_dir, epochs)
+    rate = setup.planner.gait.control_rate_hz
     summaries = []
     for k, (path, (start, goal)) in enumerate(zip(outputs, pairs, strict=True)):
-        pert = perturbation(cfg, walk_set, k)
-        result = perturbed_walk(cfg, policy, urdf, start, goal, pert)
+        pert = perturbation(setup.eval, walk_set, k)
+        result = perturbed_walk(setup, robot, policy, urdf, start, goal, pert)
         meta = {"method": method, "epochs": epochs, "set": walk_set, "index": k + 1,
                 "perturbation": pert.describe()}  # fmt: skip
         summary = save_walk(path, result, rate, meta)

@@ -1,4 +1,4 @@
-"""The crawl gait: nominal stance, leg order, phase timing and swing-foot trajectories.
+"""The crawl gait: leg order, phase timing and swing-foot trajectories.
 
 One iteration (leg step) is ``samples_per_iteration`` control samples: first a four-leg
 shift of ``shift`` samples, in which the COM moves into the next support triangle, then the
@@ -10,49 +10,7 @@ each cycle ends in the nominal stance around the new stance centre.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-
-from paperrepro.config import Config, WalkSetup
-from paperrepro.robot import kinematics
-from paperrepro.robot.model import N_LEGS, RobotModel
-
-
-@dataclass(frozen=True, eq=False)
-class Stance:
-    """The nominal stance of a level body at yaw 0.
-
-    ``offsets (4, 3)``: foot centres relative to the body origin (m), so a foot's world
-    position is ``body_xy + offsets[:, :2]`` at height ``foot_radius``; ``angles (12,)``:
-    its joint angles (rad); ``centre_offset (2,)``: mean of the horizontal offsets, zero for a
-    symmetric mounting (the stance centre is ``mean(feet_xy) - centre_offset``).
-    """
-
-    offsets: np.ndarray
-    angles: np.ndarray
-    centre_offset: np.ndarray
-    body_height: float
-    foot_height: float
-
-
-def nominal_stance(cfg: Config | WalkSetup, model: RobotModel | None = None) -> Stance:
-    """The nominal stance of the configured robot and gait (joint limits checked)."""
-    model = model or RobotModel.from_config(cfg.robot)
-    gait = cfg.planner.gait
-    reach = model.link_lengths[0] + gait.foot_reach
-    direction = np.column_stack(
-        [np.cos(model.mount_angles), np.sin(model.mount_angles), np.zeros(N_LEGS)]
-    )
-    offsets = model.hips + reach * direction
-    offsets[:, 2] = cfg.robot.foot_radius - gait.hip_height
-    pose = np.array([0.0, 0.0, gait.hip_height, 0.0, 0.0, 0.0])
-    angles = kinematics.inverse(model, offsets + pose[:3], pose, check_limits=True)
-    for a in (offsets, angles):
-        a.setflags(write=False)
-    centre = offsets[:, :2].mean(axis=0)
-    centre.setflags(write=False)
-    return Stance(offsets, angles, centre, gait.hip_height, cfg.robot.foot_radius)
 
 
 def crawl_order(direction: np.ndarray, hips_xy: np.ndarray) -> tuple[int, ...]:

@@ -30,12 +30,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from paperrepro.config import Config, WalkSetup
+from paperrepro.config import PlannerConfig
 from paperrepro.planning import com_qp, gait, miqp
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
 from paperrepro.robot import kinematics
-from paperrepro.robot.model import N_LEGS, RobotModel
+from paperrepro.robot.model import N_LEGS
+from paperrepro.robot.stance import Robot
 
 ITERATIONS_PER_CYCLE = N_LEGS
 
@@ -80,11 +81,13 @@ class CyclePlan:
 class CrawlPlanner:
     """Plans cycles for one configuration; what does not change between cycles is built once."""
 
-    def __init__(self, cfg: Config | WalkSetup):
+    def __init__(self, cfg: PlannerConfig, robot: Robot, gravity: float):
+        """``cfg`` the planner's settings, ``robot`` the robot, ``gravity`` in m/s^2."""
         self.cfg = cfg
-        self.model = RobotModel.from_config(cfg.robot)
-        self.stance = gait.nominal_stance(cfg, self.model)
-        g = cfg.planner.gait
+        self.gravity = gravity
+        self.model = robot.model
+        self.stance = robot.stance
+        g = cfg.gait
         self.dt = 1.0 / g.control_rate_hz
         self.per_step = g.samples_per_iteration
         self.samples = ITERATIONS_PER_CYCLE * self.per_step
@@ -94,11 +97,11 @@ class CrawlPlanner:
         self.structures = {
             shift: com_qp.com_qp_structure(
                 self._durations(shift),
-                cfg.planner.qp.zmp_samples_per_segment,
+                cfg.qp.zmp_samples_per_segment,
                 com_height_m=self.com_height,
-                gravity=cfg.sim.gravity,
+                gravity=gravity,
             )
-            for shift in cfg.planner.miqp.shift_samples
+            for shift in cfg.miqp.shift_samples
         }
 
     def _durations(self, shift: int) -> tuple[float, ...]:
@@ -109,8 +112,8 @@ class CrawlPlanner:
         return np.asarray(feet)[:, :2].mean(axis=0) - self.stance.centre_offset
 
     def candidates(self, distance: float) -> list[Candidate]:
-        m = self.cfg.planner.miqp
-        longest = min(self.cfg.planner.gait.stride_max, distance)
+        m = self.cfg.miqp
+        longest = min(self.cfg.gait.stride_max, distance)
         return [Candidate(f * longest, n) for f in m.stride_fractions for n in m.shift_samples]
 
     def plan_cycle(
@@ -140,8 +143,8 @@ class CrawlPlanner:
         order = gait.crawl_order(direction, self.model.hips[:, :2])
         start = np.column_stack([com_now[:2], np.asarray(base_vel)[:2], np.zeros(2)])
         end = np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)])  # at rest
-        weight = self.cfg.planner.miqp.progress_weight
-        margin = self.cfg.planner.qp.zmp_margin
+        weight = self.cfg.miqp.progress_weight
+        margin = self.cfg.qp.zmp_margin
         labels = [
             f"iteration {k + 1} {phase} (leg {order[k] + 1} swings)"
             for k in range(ITERATIONS_PER_CYCLE)
@@ -224,7 +227,7 @@ class CrawlPlanner:
         """
         pose = np.zeros((len(com), 6))
         pose[:, :2] = com[:, :2]
-        pose[:, 2] = self.cfg.planner.gait.hip_height
+        pose[:, 2] = self.cfg.gait.hip_height
         for _ in range(rounds):
             q = kinematics.inverse(self.model, feet, pose)
             pose[:, :2] += com[:, :2] - kinematics.centre_of_mass(self.model, q, pose)[:, :2]
@@ -238,15 +241,13 @@ class CrawlPlanner:
         acc = evaluate(solution.coeffs, solution.durations, t, 2)
         h = self.com_height
         com = np.column_stack([xy, np.full(self.samples, h)])
-        zmp = xy - (h / self.cfg.sim.gravity) * acc
+        zmp = xy - (h / self.gravity) * acc
         feet_traj = np.broadcast_to(feet, (self.samples, N_LEGS, 3)).copy()
         stance = np.ones((self.samples, N_LEGS), dtype=bool)
         swing = self.per_step - c.shift
         for k, leg in enumerate(order):
             first = k * self.per_step + c.shift
-            path = gait.swing_trajectory(
-                feet[leg], targets[leg], swing, self.cfg.planner.gait.swing_height
-            )
+            path = gait.swing_trajectory(feet[leg], targets[leg], swing, self.cfg.gait.swing_height)
             feet_traj[first : first + swing, leg] = path
             feet_traj[first + swing :, leg] = targets[leg]
             stance[first : first + swing, leg] = False

@@ -11,12 +11,12 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
 from paperrepro.io import atomic_write
 from paperrepro.robot.model import JOINT_NAMES
 from paperrepro.sim.records import WalkRecord
+from paperrepro.sim.world import pb
 
 
 def frame_indices(samples: int, control_rate_hz: float, fps: int) -> np.ndarray:

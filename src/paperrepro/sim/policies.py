@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 
-from paperrepro.config import Config, WalkSetup
 from paperrepro.learning.joint_models import JointModels
 from paperrepro.planning.planner import CrawlPlanner
 from paperrepro.robot import kinematics
 from paperrepro.robot.model import RobotModel
+from paperrepro.robot.stance import Robot
 from paperrepro.sim.walker import CycleCommand
 from paperrepro.sim.world import Measurement
 
@@ -31,8 +31,8 @@ SWING_FRACTION = 0.25  # of swing_height: the commanded lift that marks a swing 
 class PlannerPolicy:
     """The conventional method: plan each cycle online with the crawl planner."""
 
-    def __init__(self, cfg: Config | WalkSetup):
-        self.planner = CrawlPlanner(cfg)
+    def __init__(self, planner: CrawlPlanner):
+        self.planner = planner
 
     def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
         pose = np.concatenate([state.base_pos, state.base_rpy])
@@ -50,10 +50,11 @@ def commanded_stance(model: RobotModel, targets: np.ndarray, swing_height: float
 class ModelPolicy:
     """The proposed method: each cycle's targets are the joint models' output for (S, G)."""
 
-    def __init__(self, cfg: Config | WalkSetup, models: JointModels):
+    def __init__(self, models: JointModels, robot: Robot, swing_height: float):
+        """``swing_height`` (m): ``planner.gait.swing_height``, for reading the stance."""
         self.models = models
-        self.robot = RobotModel.from_config(cfg.robot)
-        self.swing_height = cfg.planner.gait.swing_height
+        self.robot = robot.model
+        self.swing_height = swing_height
 
     def __call__(self, state: Measurement, goal: np.ndarray) -> CycleCommand:
         t0 = time.perf_counter()

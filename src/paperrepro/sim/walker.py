@@ -17,7 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
-from paperrepro.config import Config, WalkSetup
+from paperrepro.config import WalkLimits
 from paperrepro.planning.planner import CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
@@ -134,16 +134,17 @@ class WalkResult:
 def walk(
     world: World,
     policy: Policy,
-    cfg: Config | WalkSetup,
+    limits: WalkLimits,
     start: np.ndarray,
     goal: np.ndarray,
     initial_angles: np.ndarray,
     progress: Callable[[str], None] | None = None,
 ) -> WalkResult:
-    """Walk from ``start`` to ``goal`` (m, (x, y)) in ``world`` under ``policy``."""
+    """Walk from ``start`` to ``goal`` (m, (x, y)) in ``world`` under ``policy``, within
+    Algorithm 1's ``limits`` (stop distance, time limit, fall limits)."""
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
-    ev = cfg.eval
+    ev = limits
     state = world.reset(start, 0.0, initial_angles)
     t_begin, sim_begin = time.perf_counter(), state.sim_time_s
     cycles: list[CycleRecord] = []

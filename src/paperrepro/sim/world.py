@@ -30,14 +30,32 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 from numpy.typing import ArrayLike
 
-from paperrepro.config import Config, WalkSetup
+from paperrepro.config import SimConfig
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
-from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, N_LEGS, RobotModel
+from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, N_LEGS
+from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import foot_link_name
+
+
+def _quiet_import_pybullet():
+    """``import pybullet`` without its build-time banner on stderr, so that a command's error
+    stays one line (the banner is printed by the C library, past ``sys.stderr``)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
+pb = _quiet_import_pybullet()
 
 # Gains of the ``pd_torque`` actuator, the same for all twelve joints.
 # Load: a stance leg carries 3.8 kg * 9.81 m/s^2 / 4 = 9.3 N, 1-2 N m at its femur and knee
@@ -127,9 +145,8 @@ def interpolate_targets(previous: np.ndarray, targets: np.ndarray, steps: int) -
     return out
 
 
-def steps_per_sample(cfg: Config | WalkSetup) -> int:
-    """Physics steps per control sample; ValueError unless the rates divide exactly."""
-    physics, control = cfg.sim.physics_hz, cfg.planner.gait.control_rate_hz
+def steps_per_sample(physics: float, control: float) -> int:
+    """Physics steps per control sample (rates in Hz); ValueError unless they divide exactly."""
     ratio = physics / control
     steps = round(ratio)
     if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
@@ -150,21 +167,29 @@ def _vector(value: ArrayLike, shape: tuple[int, ...], what: str) -> np.ndarray:
 class World:
     """One PyBullet client with a ground plane and the robot (use as a context manager).
 
-    ``World(cfg, urdf_path, gui=False)``: ``urdf_path`` is the robot's URDF
-    (:func:`paperrepro.robot.urdf.write_urdf`). Raises ValueError when ``sim.physics_hz`` is
-    not an integer multiple of ``planner.gait.control_rate_hz``.
+    ``World(sim, robot, urdf_path, control_rate_hz, gui=False)``: the ``sim`` settings, the
+    robot, its URDF (:func:`paperrepro.robot.urdf.write_urdf`) and the rate of the control
+    samples that :meth:`execute` takes (Hz). Raises ValueError when ``sim.physics_hz`` is not
+    an integer multiple of ``control_rate_hz``.
     """
 
     def __init__(
-        self, cfg: Config | WalkSetup, urdf_path: str | os.PathLike[str], gui: bool = False
+        self,
+        sim: SimConfig,
+        robot: Robot,
+        urdf_path: str | os.PathLike[str],
+        control_rate_hz: float,
+        gui: bool = False,
     ):
-        self.cfg = cfg
-        self.steps_per_sample = steps_per_sample(cfg)  # before connecting: nothing to leak
+        self.sim = sim
+        self.robot_spec = robot
+        # Before connecting: nothing to leak.
+        self.steps_per_sample = steps_per_sample(sim.physics_hz, control_rate_hz)
         path = Path(urdf_path)
         if not path.is_file():
             raise FileNotFoundError(f"robot URDF {path} does not exist: expected a URDF file")
-        self.dt = 1.0 / cfg.sim.physics_hz
-        self.model = RobotModel.from_config(cfg.robot)
+        self.dt = 1.0 / sim.physics_hz
+        self.model = robot.model
         mode = pb.DIRECT
         if gui:
             if os.environ.get("DISPLAY"):
@@ -181,15 +206,15 @@ class World:
             raise
 
     def _setup(self, path: Path) -> None:
-        cfg, c = self.cfg, self.client
+        sim, c = self.sim, self.client
         pb.resetSimulation(physicsClientId=c)
         pb.setPhysicsEngineParameter(
             deterministicOverlappingPairs=1,
-            numSolverIterations=cfg.sim.solver_iterations,
-            frictionERP=cfg.sim.friction_erp,
+            numSolverIterations=sim.solver_iterations,
+            frictionERP=sim.friction_erp,
             physicsClientId=c,
         )
-        pb.setGravity(0.0, 0.0, -cfg.sim.gravity, physicsClientId=c)
+        pb.setGravity(0.0, 0.0, -sim.gravity, physicsClientId=c)
         pb.setTimeStep(self.dt, physicsClientId=c)
         plane_path = os.path.join(pybullet_data.getDataPath(), "plane.urdf")
         self.plane = pb.loadURDF(plane_path, physicsClientId=c)
@@ -211,15 +236,15 @@ class World:
         self.joint_indices = [by_joint[n] for n in JOINT_NAMES]
         self.foot_links = [by_link[foot_link_name(leg)] for leg in range(N_LEGS)]
         self._foot_slot = {link: leg for leg, link in enumerate(self.foot_links)}
-        anchor = 1 if cfg.sim.friction_anchor else 0
+        anchor = 1 if sim.friction_anchor else 0
         for link in self.foot_links:
             pb.changeDynamics(self.robot, link, frictionAnchor=anchor, physicsClientId=c)
 
-        self.effort = np.tile([j.effort for j in cfg.robot.joints], N_LEGS)
+        self.effort = np.tile([j.effort for j in self.robot_spec.config.joints], N_LEGS)
         self._effort_list = self.effort.tolist()
-        self._kp_list = [cfg.sim.position_gain] * N_JOINTS
-        self._kd_list = [cfg.sim.velocity_gain] * N_JOINTS
-        self.actuator = cfg.sim.actuator
+        self._kp_list = [sim.position_gain] * N_JOINTS
+        self._kd_list = [sim.velocity_gain] * N_JOINTS
+        self.actuator = sim.actuator
         if self.actuator == "pd_torque":
             pb.setJointMotorControlArray(
                 self.robot,
@@ -301,7 +326,7 @@ class World:
         if not (math.isfinite(yaw) and math.isfinite(settle_s) and settle_s >= 0):
             raise ValueError(f"yaw={yaw}, settle_s={settle_s}: expected finite, settle_s >= 0")
         c = self.client
-        position = [float(xy[0]), float(xy[1]), self.cfg.planner.gait.hip_height]
+        position = [float(xy[0]), float(xy[1]), self.robot_spec.stance.body_height]
         orientation = pb.getQuaternionFromEuler([0.0, 0.0, float(yaw)])
         pb.resetBasePositionAndOrientation(self.robot, position, orientation, physicsClientId=c)
         pb.resetBaseVelocity(self.robot, [0.0] * 3, [0.0] * 3, physicsClientId=c)
@@ -309,7 +334,7 @@ class World:
             pb.resetJointState(self.robot, index, angle, targetVelocity=0.0, physicsClientId=c)
         self._target = q.copy()
         self._placed = True
-        steps = round(settle_s * self.cfg.sim.physics_hz)
+        steps = round(settle_s * self.sim.physics_hz)
         self._run([q.tolist()] * steps)
         return self.measure()
 
@@ -378,15 +403,15 @@ class World:
         self,
         targets: np.ndarray,
         stance: np.ndarray,
-        fall_angle: float | None = None,
-        fall_height: float | None = None,
+        fall_angle: float = math.inf,
+        fall_height: float = -math.inf,
     ) -> Execution:
         """Execute joint targets ``(n, 12)`` (rad), one row per control sample.
 
         ``stance (n, 4)`` (bool) marks the feet meant to support the body in each sample (for
         ``cop_inside``). The run stops after the first sample that ends with |roll| or |pitch|
-        above ``fall_angle`` (rad) or the base below ``fall_height`` (m); they default to
-        ``eval.fall_angle`` and ``eval.fall_height``.
+        above ``fall_angle`` (rad) or the base below ``fall_height`` (m) (Algorithm 1's
+        ``eval.fall_angle`` and ``eval.fall_height``, from the walk loop; by default none).
         """
         if not self._placed:
             raise RuntimeError("execute() before reset(): expected reset() to place the robot")
@@ -401,8 +426,7 @@ class World:
                 f"stance has shape {stance.shape} and dtype {stance.dtype}: expected booleans "
                 f"of shape ({len(targets)}, 4)"
             )
-        fall_angle = self.cfg.eval.fall_angle if fall_angle is None else float(fall_angle)
-        fall_height = self.cfg.eval.fall_height if fall_height is None else float(fall_height)
+        fall_angle, fall_height = float(fall_angle), float(fall_height)
 
         n = len(targets)
         rows = interpolate_targets(self._target, targets, self.steps_per_sample)
