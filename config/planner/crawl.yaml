@@ -1,8 +1,7 @@
 # The conventional method (CM): crawl gait, COM quintic splines under ZMP constraints, and
 # the footstep MIQP over each cycle's discrete choices.
 gait:
-  samples_per_iteration: 60   # control samples per leg step (paper: 60)
-  control_rate_hz: 60.0       # so one leg step lasts 1 s
+  control_rate_hz: 60.0       # so one leg step (paper.SAMPLES_PER_ITERATION = 60) lasts 1 s
   hip_height: 0.15            # m above the ground
   foot_reach: 0.17            # m beyond L1 along the mounting direction
   swing_height: 0.04          # m

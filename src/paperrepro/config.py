@@ -1,30 +1,48 @@
 """Typed configuration: the schema of ``config/`` and ``compose(overrides)``.
 
 Hydra composes the YAML tree in ``config/`` (groups robot, planner, sim, datagen, train, eval,
-report, and a profile that sets the experiment's name and adjusts the rest); the result is
-then checked against the frozen dataclasses below, field by field. Every field has a type and
-either a checked range or a set of allowed values, and every error is one line naming the
-key, the value it got and what it accepts.
+report, and a profile that sets the experiment's name and adjusts the rest); pydantic then
+checks the result against the frozen dataclasses below. Every field has a type and either a
+range (``Field(ge=, le=)``) or its allowed values (``Literal``); unknown keys are refused
+(``extra="forbid"``); and every rule that spans more than one field is in
+:func:`_check_relations`, which runs whenever a config or a part of it is built, so a bad
+value stops ``snakemake -n`` before any job. Every error is one line naming the key, the
+value it got and what it accepts (:class:`ConfigError`).
 
 The values live in the YAML files; the dataclasses hold only types and checks, so there is
-one place for each.
+one place for each. Build configs with :func:`build` (or :func:`compose`), which turns
+pydantic's ``ValidationError`` into that one line; a direct ``Cls(...)`` checks the same but
+raises pydantic's error.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import os
 import typing
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import MISSING, dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
+import annotated_types
 import yaml
+from pydantic import (
+    AfterValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
+from pydantic.dataclasses import dataclass
+from pydantic.fields import FieldInfo
 
 from paperrepro.io import write_text
+from paperrepro.paper import SAMPLES_PER_ITERATION
 
 T = TypeVar("T")
 
@@ -33,149 +51,172 @@ class ConfigError(ValueError):
     """A configuration value or override that the schema does not accept (one-line message)."""
 
 
-# --------------------------------------------------------------------------- field helpers
+# --------------------------------------------------------------------------- value types
+
+# Every schema class: unknown keys and NaN or infinite numbers are refused.
+SCHEMA = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+Number = Annotated[float, Strict()]  # an int is widened to float; a bool or a string refused
+Integer = Annotated[int, Strict()]  # a bool, a float or a string refused
+Flag = Annotated[bool, Strict()]  # true or false, not 1 or "yes"
 
 
-def span(
-    lo: float, hi: float, *, length: int | None = None, doc: str = "", default: Any = MISSING
-) -> Any:
-    """A field whose value (or each element, for tuples) lies in the closed range [lo, hi]."""
-    return field(default=default, metadata={"range": (lo, hi), "length": length, "doc": doc})
+def _is_identifier(value: str) -> str:
+    if not (value and value.replace("-", "").replace("_", "").isalnum()):
+        raise ValueError("not an identifier")
+    return value
 
 
-def choice(*allowed: str, doc: str = "") -> Any:
-    """A field whose value is one of ``allowed``."""
-    return field(metadata={"choices": allowed, "doc": doc})
-
-
-def name(doc: str = "") -> Any:
-    """A free identifier: letters, digits, '-' and '_' only (it becomes a directory name)."""
-    return field(metadata={"identifier": True, "doc": doc})
-
-
-def flag(doc: str = "") -> Any:
-    """A boolean field."""
-    return field(metadata={"doc": doc})
+# A free name that becomes a directory: letters, digits, '-' and '_' only.
+Identifier = Annotated[str, Strict(), AfterValidator(_is_identifier)]
+Seed = Annotated[Integer, Field(ge=0, le=2**31 - 1)]
+# Elements of fixed-length lists (a tuple type of n items is a list of exactly n).
+Coordinate = Annotated[Number, Field(ge=-100.0, le=100.0)]  # m
+Length = Annotated[Number, Field(ge=0.01, le=1.0)]  # m
+Size = Annotated[Number, Field(ge=0.01, le=2.0)]  # m
+Mass = Annotated[Number, Field(ge=0.001, le=10.0)]  # kg
 
 
 # --------------------------------------------------------------------------- schema
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class HipMount:
     """One row of Table 2: the first joint's attachment O_i in the body frame."""
 
-    x: float = span(-1.0, 1.0, doc="X_i (m)")
-    y: float = span(-1.0, 1.0, doc="Y_i (m)")
-    theta_z_deg: float = span(-180.0, 180.0, doc="theta_Zi as printed in Table 2 (deg)")
+    x: Number = Field(ge=-1.0, le=1.0, description="X_i (m)")
+    y: Number = Field(ge=-1.0, le=1.0, description="Y_i (m)")
+    theta_z_deg: Number = Field(
+        ge=-180.0, le=180.0, description="theta_Zi as printed in Table 2 (deg)"
+    )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class JointLimits:
     """Limits of one joint kind (coxa j1, femur j2 or tibia j3), applied to all four legs."""
 
-    lower: float = span(-math.pi, math.pi, doc="rad")
-    upper: float = span(-math.pi, math.pi, doc="rad")
-    effort: float = span(0.01, 1000.0, doc="largest motor torque (N m)")
-    velocity: float = span(0.01, 100.0, doc="largest joint speed (rad/s)")
+    lower: Number = Field(ge=-math.pi, le=math.pi, description="rad")
+    upper: Number = Field(ge=-math.pi, le=math.pi, description="rad")
+    effort: Number = Field(ge=0.01, le=1000.0, description="largest motor torque (N m)")
+    velocity: Number = Field(ge=0.01, le=100.0, description="largest joint speed (rad/s)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class RobotConfig:
     """The sprawling quadruped: Tables 1-2 plus the physical values the paper leaves out."""
 
-    link_lengths: tuple[float, ...] = span(0.01, 1.0, length=3, doc="L1, L2, L3 (m), Table 1")
-    hips: tuple[HipMount, ...] = field(metadata={"length": 4, "doc": "Table 2, legs 1-4"})
-    mounting: str = choice("radial", "printed", doc="how theta_Zi is read, docs/decisions.md")
-    body_mass: float = span(0.1, 100.0, doc="kg")
-    body_size: tuple[float, ...] = span(0.01, 2.0, length=3, doc="box x, y, z (m)")
-    link_masses: tuple[float, ...] = span(0.001, 10.0, length=3, doc="coxa, femur, tibia (kg)")
-    link_radius: float = span(0.001, 0.1, doc="capsule radius of the leg links (m)")
-    foot_radius: float = span(0.001, 0.1, doc="sphere at the end of L3 (m)")
-    foot_mass: float = span(0.001, 1.0, doc="kg")
-    joints: tuple[JointLimits, ...] = field(metadata={"length": 3, "doc": "j1, j2, j3"})
-    lateral_friction: float = span(0.0, 5.0, doc="foot-ground Coulomb coefficient")
-    spinning_friction: float = span(0.0, 1.0, doc="PyBullet spinning friction of the feet")
-    rolling_friction: float = span(0.0, 1.0, doc="PyBullet rolling friction of the feet")
+    link_lengths: tuple[Length, Length, Length] = Field(description="L1, L2, L3 (m), Table 1")
+    hips: tuple[HipMount, HipMount, HipMount, HipMount] = Field(description="Table 2, legs 1-4")
+    mounting: Literal["radial", "printed"] = Field(
+        description="how theta_Zi is read, docs/decisions.md"
+    )
+    body_mass: Number = Field(ge=0.1, le=100.0, description="kg")
+    body_size: tuple[Size, Size, Size] = Field(description="box x, y, z (m)")
+    link_masses: tuple[Mass, Mass, Mass] = Field(description="coxa, femur, tibia (kg)")
+    link_radius: Number = Field(ge=0.001, le=0.1, description="capsule radius of the links (m)")
+    foot_radius: Number = Field(ge=0.001, le=0.1, description="sphere at the end of L3 (m)")
+    foot_mass: Number = Field(ge=0.001, le=1.0, description="kg")
+    joints: tuple[JointLimits, JointLimits, JointLimits] = Field(description="j1, j2, j3")
+    lateral_friction: Number = Field(ge=0.0, le=5.0, description="foot-ground Coulomb coefficient")
+    spinning_friction: Number = Field(ge=0.0, le=1.0, description="PyBullet spinning friction")
+    rolling_friction: Number = Field(ge=0.0, le=1.0, description="PyBullet rolling friction")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class GaitConfig:
-    """The crawl gait: one leg swings at a time, four iterations (leg steps) per cycle."""
+    """The crawl gait: one leg swings at a time, four iterations (leg steps) per cycle.
 
-    samples_per_iteration: int = span(4, 1000, doc="control samples per leg step (paper: 60)")
-    control_rate_hz: float = span(1.0, 1000.0, doc="control samples per second")
-    hip_height: float = span(0.02, 0.5, doc="nominal hip height above the ground (m)")
-    foot_reach: float = span(0.0, 0.5, doc="nominal foot distance beyond L1 from the hip (m)")
-    swing_height: float = span(0.0, 0.2, doc="apex of the swing foot above the ground (m)")
-    stride_max: float = span(0.0, 0.5, doc="largest body displacement per cycle (m)")
+    An iteration is ``paperrepro.paper.SAMPLES_PER_ITERATION`` (60) control samples, the
+    paper's constant: the models' 240 outputs per cycle depend on it.
+    """
+
+    control_rate_hz: Number = Field(ge=1.0, le=1000.0, description="control samples per second")
+    hip_height: Number = Field(ge=0.02, le=0.5, description="nominal hip height (m)")
+    foot_reach: Number = Field(ge=0.0, le=0.5, description="foot distance beyond L1 (m)")
+    swing_height: Number = Field(ge=0.0, le=0.2, description="apex of the swing foot (m)")
+    # Zero would plan cycles that never move, and keep them as training data.
+    stride_max: Number = Field(gt=0.0, le=0.5, description="largest body travel per cycle (m)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class QpConfig:
     """The COM quadratic programs."""
 
-    zmp_margin: float = span(0.0, 0.2, doc="ZMP distance kept from the support edges (m)")
-    zmp_samples_per_segment: int = span(2, 1000, doc="ZMP check samples per spline segment")
+    zmp_margin: Number = Field(ge=0.0, le=0.2, description="ZMP distance from the edges (m)")
+    zmp_samples_per_segment: Integer = Field(
+        ge=2, le=1000, description="ZMP check samples per spline segment"
+    )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class MiqpConfig:
     """The discrete choices of each cycle, enumerated exactly (one QP per assignment)."""
 
-    stride_fractions: tuple[float, ...] = span(0.01, 1.0, doc="strides, of the largest one")
-    shift_samples: tuple[int, ...] = span(1, 999, doc="four-leg shift samples per leg step")
-    progress_weight: float = span(0.0, 1e6, doc="weight of the distance left (m/s^3)")
+    stride_fractions: tuple[Annotated[Number, Field(ge=0.01, le=1.0)], ...] = Field(
+        description="strides, of the largest one"
+    )
+    shift_samples: tuple[Annotated[Integer, Field(ge=1, le=999)], ...] = Field(
+        description="four-leg shift samples per leg step"
+    )
+    progress_weight: Number = Field(ge=0.0, le=1e6, description="weight of the distance left")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class PlannerConfig:
     gait: GaitConfig
     qp: QpConfig
     miqp: MiqpConfig
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class SimConfig:
     """The PyBullet world shared by data generation and evaluation."""
 
-    physics_hz: float = span(60.0, 10000.0, doc="physics steps per second")
-    gravity: float = span(0.0, 20.0, doc="m/s^2")
-    solver_iterations: int = span(1, 1000, doc="PyBullet constraint-solver iterations per step")
-    actuator: str = choice("position", "pd_torque", doc="joint actuator model")
-    position_gain: float = span(0.0, 10.0, doc="PyBullet position-control gain")
-    velocity_gain: float = span(0.0, 10.0, doc="PyBullet velocity-control gain")
-    friction_anchor: bool = flag(doc="anchor stance feet against creep")
-    friction_erp: float = span(
-        0.0, 1.0, doc="share of a friction anchor's drift corrected per step"
+    physics_hz: Number = Field(ge=60.0, le=10000.0, description="physics steps per second")
+    # The COM QP divides by g (ZMP = x - h/g x''), so zero gravity is refused here.
+    gravity: Number = Field(gt=0.0, le=20.0, description="m/s^2")
+    solver_iterations: Integer = Field(ge=1, le=1000, description="constraint-solver iterations")
+    actuator: Literal["position", "pd_torque"] = Field(description="joint actuator model")
+    position_gain: Number = Field(ge=0.0, le=10.0, description="PyBullet position gain")
+    velocity_gain: Number = Field(ge=0.0, le=10.0, description="PyBullet velocity gain")
+    friction_anchor: Flag = Field(description="anchor stance feet against creep")
+    friction_erp: Number = Field(
+        ge=0.0, le=1.0, description="share of a friction anchor's drift corrected per step"
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class DatagenConfig:
     """Seeded start/goal pairs walked by the conventional method to make the dataset."""
 
-    runs: int = span(1, 100000, doc="number of walks (paper: 400)")
-    seed: int = span(0, 2**31 - 1, doc="seed of the start/goal generator")
-    min_distance: float = span(0.0, 10.0, doc="smallest start-goal distance (m)")
-    max_distance: float = span(0.0, 10.0, doc="largest start-goal distance (m)")
+    runs: Integer = Field(ge=1, le=100000, description="number of walks (paper: 400)")
+    seed: Seed = Field(description="seed of the start/goal generator")
+    min_distance: Number = Field(ge=0.0, le=10.0, description="smallest start-goal distance (m)")
+    max_distance: Number = Field(ge=0.0, le=10.0, description="largest start-goal distance (m)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class TrainConfig:
     """Twelve per-joint MLPs (Table 4) over an epoch sweep with RepeatedKFold."""
 
-    backend: str = choice("jax", "tensorflow", doc="Keras 3 backend")
-    epochs: tuple[int, ...] = span(1, 100000, doc="epoch milestones, increasing")
-    batch_size: int = span(1, 65536, doc="paper: 1")
-    learning_rate: float = span(1e-7, 1.0, doc="Adam step size (Keras default 0.001)")
-    n_splits: int = span(2, 100, doc="RepeatedKFold folds per repeat")
-    n_repeats: int = span(1, 1000, doc="RepeatedKFold repeats (paper: 240)")
-    random_state: int = span(0, 2**31 - 1, doc="RepeatedKFold seed (paper: 1)")
-    seed: int = span(0, 2**31 - 1, doc="weight initialisation and shuffle seed")
+    backend: Literal["jax", "tensorflow"] = Field(description="Keras 3 backend")
+    epochs: tuple[Annotated[Integer, Field(ge=1, le=100000)], ...] = Field(
+        description="epoch milestones, increasing"
+    )
+    batch_size: Integer = Field(
+        ge=1,
+        le=1,
+        description="paper: 1",
+        json_schema_extra={"expected": "1, the only batch size the trainer supports (paper: 1)"},
+    )
+    learning_rate: Number = Field(ge=1e-7, le=1.0, description="Adam step size (Keras: 0.001)")
+    n_splits: Integer = Field(ge=2, le=100, description="RepeatedKFold folds per repeat")
+    n_repeats: Integer = Field(ge=1, le=1000, description="RepeatedKFold repeats (paper: 240)")
+    random_state: Seed = Field(description="RepeatedKFold seed (paper: 1)")
+    seed: Seed = Field(description="weight initialisation and shuffle seed")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class WalkLimits:
     """The part of ``eval`` every walk obeys: the evaluation walk and Algorithm 1's stop rules.
 
@@ -183,61 +224,63 @@ class WalkLimits:
     evaluations alone, so the dataset's walks do not depend on them.
     """
 
-    start: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="start (x, y) (m)")
-    goal: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="goal (x, y) (m)")
-    stop_distance: float = span(0.0, 10.0, doc="reached when |G - S| is below this (m)")
-    time_limit: float = span(1.0, 100000.0, doc="simulated seconds before giving up")
-    fall_angle: float = span(0.05, 3.1, doc="|roll| or |pitch| that counts as a fall (rad)")
-    fall_height: float = span(0.0, 1.0, doc="body height below which the robot fell (m)")
+    start: tuple[Coordinate, Coordinate] = Field(description="(x, y) m")
+    goal: tuple[Coordinate, Coordinate] = Field(description="(x, y) m")
+    stop_distance: Number = Field(ge=0.0, le=10.0, description="reached below this |G - S| (m)")
+    time_limit: Number = Field(ge=1.0, le=100000.0, description="simulated s before giving up")
+    fall_angle: Number = Field(ge=0.05, le=3.1, description="|roll| or |pitch| of a fall (rad)")
+    fall_height: Number = Field(ge=0.0, le=1.0, description="body height of a fall (m)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class EvalConfig(WalkLimits):
     """Walking evaluations of the planner (CM) and the learned policy (PM)."""
 
-    trials: int = span(1, 1000, doc="walks per method and epoch milestone")
-    seed: int = span(0, 2**31 - 1, doc="seed of the trial perturbations")
-    jitter_xy: float = span(0.0, 0.1, doc="sd of the start's offset per axis (m)")
-    jitter_joints: float = span(0.0, 0.2, doc="sd of the initial joint angles' offsets (rad)")
-    target_noise: float = span(0.0, 0.2, doc="sd of the noise on every joint target (rad)")
-    epochs: int = span(1, 100000, doc="PM milestone of Table 5 and the held-out set (nearest)")
-    fold_rule: str = choice("fixed", "best", doc="fixed: fold eval.fold; best: lowest RMSE")
-    fold: int = span(0, 100000, doc="the fold serving every joint under fold_rule=fixed")
-    heldout_pairs: int = span(0, 10000, doc="held-out start/goal pairs walked by CM and PM")
-    heldout_seed: int = span(0, 2**31 - 1, doc="their stream; must differ from datagen.seed")
+    trials: Integer = Field(ge=1, le=1000, description="walks per method and epoch milestone")
+    seed: Seed = Field(description="seed of the trial perturbations")
+    jitter_xy: Number = Field(ge=0.0, le=0.1, description="sd of the start's offset (m)")
+    jitter_joints: Number = Field(ge=0.0, le=0.2, description="sd of the joints' offsets (rad)")
+    target_noise: Number = Field(ge=0.0, le=0.2, description="sd of target noise (rad)")
+    epochs: Integer = Field(ge=1, le=100000, description="PM milestone of Table 5 (nearest)")
+    fold_rule: Literal["fixed", "best"] = Field(description="fixed: eval.fold; best: lowest RMSE")
+    fold: Integer = Field(ge=0, le=100000, description="the fold under fold_rule=fixed")
+    heldout_pairs: Integer = Field(ge=0, le=10000, description="held-out start/goal pairs")
+    heldout_seed: Seed = Field(description="their stream; must differ from datagen.seed")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class ReportConfig:
     """Figures, tables and the reproduction report."""
 
-    dpi: int = span(50, 600, doc="figure resolution")
-    relative_tolerance: float = span(0.0, 10.0, doc="|ours - paper| / |paper| for a match")
-    gif_fps: int = span(1, 60, doc="frames per second of the PM walk's animation")
-    gif_width: int = span(64, 1920, doc="its width (px)")
-    gif_height: int = span(48, 1080, doc="its height (px)")
+    dpi: Integer = Field(ge=50, le=600, description="figure resolution")
+    relative_tolerance: Number = Field(ge=0.0, le=10.0, description="|ours - paper| / |paper|")
+    gif_fps: Integer = Field(ge=1, le=60, description="frames per second of the PM animation")
+    gif_width: Integer = Field(ge=64, le=1920, description="its width (px)")
+    gif_height: Integer = Field(ge=48, le=1080, description="its height (px)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Config:
     """The whole experiment."""
 
-    exp: str = name(doc="experiment name: outputs go to results/{exp}/")
-    profile: str = name(doc="the profile that composed this config")
-    seed: int = span(0, 2**31 - 1, doc="global seed")
-    robot: RobotConfig = field(metadata={"doc": "config/robot/"})
-    planner: PlannerConfig = field(metadata={"doc": "config/planner/"})
-    sim: SimConfig = field(metadata={"doc": "config/sim/"})
-    datagen: DatagenConfig = field(metadata={"doc": "config/datagen/"})
-    train: TrainConfig = field(metadata={"doc": "config/train/"})
-    eval: EvalConfig = field(metadata={"doc": "config/eval/"})
-    report: ReportConfig = field(metadata={"doc": "config/report/"})
+    exp: Identifier = Field(description="experiment name: outputs go to results/{exp}/")
+    profile: Identifier = Field(description="the profile that composed this config")
+    seed: Seed = Field(description="global seed")
+    robot: RobotConfig = Field(description="config/robot/")
+    planner: PlannerConfig = Field(description="config/planner/")
+    sim: SimConfig = Field(description="config/sim/")
+    datagen: DatagenConfig = Field(description="config/datagen/")
+    train: TrainConfig = Field(description="config/train/")
+    eval: EvalConfig = Field(description="config/eval/")
+    report: ReportConfig = Field(description="config/report/")
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _relations(self) -> Config:
         _check_relations(self)
+        return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class WalkSetup:
     """The part of the config one walk depends on: robot, planner, simulation, stop rules.
 
@@ -251,8 +294,10 @@ class WalkSetup:
     sim: SimConfig
     eval: WalkLimits
 
-    def __post_init__(self) -> None:
-        _check_walk(self)
+    @model_validator(mode="after")
+    def _relations(self) -> WalkSetup:
+        _check_relations(self)
+        return self
 
 
 def walk_setup(cfg: Config) -> WalkSetup:
@@ -261,7 +306,7 @@ def walk_setup(cfg: Config) -> WalkSetup:
     return WalkSetup(cfg.robot, cfg.planner, cfg.sim, WalkLimits(**limits))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class EvalSetup:
     """The part of the config the evaluation walks depend on (:class:`Config` has the same
     attributes): the walking part, the whole ``eval`` group, and ``datagen``, whose runs the
@@ -273,9 +318,10 @@ class EvalSetup:
     eval: EvalConfig
     datagen: DatagenConfig
 
-    def __post_init__(self) -> None:
-        _check_walk(self)
-        _check_heldout(self)
+    @model_validator(mode="after")
+    def _relations(self) -> EvalSetup:
+        _check_relations(self)
+        return self
 
 
 def eval_setup(cfg: Config) -> EvalSetup:
@@ -291,159 +337,203 @@ def nearest_milestone(milestones: Sequence[int], epochs: int) -> int:
 PD_TORQUE_MIN_HZ = 240.0
 
 
-def _check_walk(cfg: Config | WalkSetup) -> None:
-    """Checks that span more than one field of the walking part."""
-    for k, joint in enumerate(cfg.robot.joints, start=1):
+# --------------------------------------------------------------------------- cross-field rules
+
+
+def steps_per_sample_ratio(physics_hz: float, control_rate_hz: float) -> int | None:
+    """Physics steps per control sample, or None unless the rates divide exactly.
+
+    The same test as :func:`paperrepro.sim.world.steps_per_sample` (relative 1e-9), so a
+    config accepted here builds a world.
+    """
+    ratio = physics_hz / control_rate_hz
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        return None
+    return steps
+
+
+def _check_relations(cfg: Config | WalkSetup | EvalSetup) -> None:
+    """Every rule that spans more than one field, in one place.
+
+    ``cfg`` is a whole :class:`Config` or one of its parts (:class:`WalkSetup`,
+    :class:`EvalSetup`); each rule runs where the part holds all of its fields, so the
+    workflow's scripts, which rebuild a part, check what they receive. Raises
+    :class:`ConfigError` (pydantic passes it on inside its ValidationError; :func:`build`
+    unwraps it).
+    """
+    robot, gait, miqp, sim = cfg.robot, cfg.planner.gait, cfg.planner.miqp, cfg.sim
+    for k, joint in enumerate(robot.joints, start=1):
         if joint.lower >= joint.upper:
             raise ConfigError(
                 f"robot.joints[{k - 1}] (j{k}): lower={joint.lower} is not below "
                 f"upper={joint.upper}; expected lower < upper"
             )
-    per_step = cfg.planner.gait.samples_per_iteration
-    shifts = cfg.planner.miqp.shift_samples
-    if not shifts or max(shifts) >= per_step:
+    shifts = miqp.shift_samples
+    if not shifts or max(shifts) >= SAMPLES_PER_ITERATION:
         raise ConfigError(
             f"planner.miqp.shift_samples={list(shifts)}: expected a non-empty list of values "
-            f"below planner.gait.samples_per_iteration={per_step} (the rest of a step swings)"
+            f"below the {SAMPLES_PER_ITERATION} samples of a leg step (the rest of a step swings)"
         )
-    if not cfg.planner.miqp.stride_fractions:
+    if not miqp.stride_fractions:
         raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")
-    if cfg.sim.actuator == "pd_torque" and cfg.sim.physics_hz < PD_TORQUE_MIN_HZ:
+    if steps_per_sample_ratio(sim.physics_hz, gait.control_rate_hz) is None:
+        raise ConfigError(
+            f"sim.physics_hz={sim.physics_hz:g}: expected a whole multiple of "
+            f"planner.gait.control_rate_hz={gait.control_rate_hz:g} (physics steps per "
+            f"control sample: {sim.physics_hz / gait.control_rate_hz:.6g})"
+        )
+    if sim.actuator == "pd_torque" and sim.physics_hz < PD_TORQUE_MIN_HZ:
         # Explicit torques once per step: the PD loop is stable only for small enough steps
         # (docs/decisions.md); at 180 Hz 4 of 20 walks fell.
         raise ConfigError(
-            f"sim.physics_hz={cfg.sim.physics_hz:g} with sim.actuator=pd_torque: expected "
+            f"sim.physics_hz={sim.physics_hz:g} with sim.actuator=pd_torque: expected "
             f"sim.physics_hz >= {PD_TORQUE_MIN_HZ:g}, where its PD gains are stable"
         )
-
-
-def _check_heldout(cfg: Config | EvalSetup) -> None:
-    if cfg.eval.heldout_pairs and cfg.eval.heldout_seed == cfg.datagen.seed:
+    if cfg.eval.fall_height >= gait.hip_height:
+        # The body starts at hip height: every walk would count as a fall at its first sample.
         raise ConfigError(
-            f"eval.heldout_seed={cfg.eval.heldout_seed}: expected a seed other than "
-            f"datagen.seed={cfg.datagen.seed}, or the held-out pairs would be training runs"
+            f"eval.fall_height={cfg.eval.fall_height:g}: expected a height below "
+            f"planner.gait.hip_height={gait.hip_height:g}, where the body stands"
         )
-
-
-def _check_relations(cfg: Config) -> None:
-    """Checks that span more than one field."""
-    _check_walk(cfg)
-    if cfg.datagen.min_distance > cfg.datagen.max_distance:
+    datagen = getattr(cfg, "datagen", None)  # Config and EvalSetup
+    if datagen is not None and datagen.min_distance > datagen.max_distance:
         raise ConfigError(
-            f"datagen.min_distance={cfg.datagen.min_distance}: expected at most "
-            f"datagen.max_distance={cfg.datagen.max_distance}"
+            f"datagen.min_distance={datagen.min_distance}: expected at most "
+            f"datagen.max_distance={datagen.max_distance}"
         )
-    epochs = cfg.train.epochs
-    if not epochs or any(b <= a for a, b in itertools.pairwise(epochs)):
-        raise ConfigError(f"train.epochs={list(epochs)}: expected a non-empty increasing list")
-    _check_heldout(cfg)
-    folds = cfg.train.n_splits * cfg.train.n_repeats
-    if cfg.eval.fold >= folds:
-        raise ConfigError(
-            f"eval.fold={cfg.eval.fold}: expected a fold below train.n_splits * "
-            f"train.n_repeats = {folds}"
-        )
+    train = getattr(cfg, "train", None)  # Config
+    if train is not None:
+        epochs = train.epochs
+        if not epochs or any(b <= a for a, b in itertools.pairwise(epochs)):
+            raise ConfigError(f"train.epochs={list(epochs)}: expected a non-empty increasing list")
+    if datagen is not None and isinstance(cfg.eval, EvalConfig):
+        ev = cfg.eval
+        if ev.heldout_pairs and ev.heldout_seed == datagen.seed:
+            raise ConfigError(
+                f"eval.heldout_seed={ev.heldout_seed}: expected a seed other than "
+                f"datagen.seed={datagen.seed}, or the held-out pairs would be training runs"
+            )
+    if train is not None:
+        folds = train.n_splits * train.n_repeats
+        if cfg.eval.fold >= folds:
+            raise ConfigError(
+                f"eval.fold={cfg.eval.fold}: expected a fold below train.n_splits * "
+                f"train.n_repeats = {folds}"
+            )
 
 
 # --------------------------------------------------------------------------- building
 
 
-def _describe(tp: Any, meta: Mapping[str, Any]) -> str:
-    """What a field accepts, in words, for error messages."""
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        (elem,) = {a for a in typing.get_args(tp) if a is not Ellipsis}
-        n = meta.get("length")
-        inner = _describe(elem, {k: v for k, v in meta.items() if k != "length"})
-        return f"a list of {n or 'any number of'} items, each {inner}"
-    if dataclasses.is_dataclass(tp):
-        return f"a mapping with keys {', '.join(f.name for f in dataclasses.fields(tp))}"
-    if "choices" in meta:
-        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+def _unpack(tp: Any, metadata: Sequence[Any] = ()) -> tuple[Any, list[Any]]:
+    """A type without its ``Annotated`` layers, and their constraints flattened."""
+    found = list(metadata)
+    while typing.get_origin(tp) is Annotated:
+        tp, *extra = typing.get_args(tp)
+        found = [*extra, *found]
+    flat: list[Any] = []
+    for item in found:
+        if isinstance(item, FieldInfo):
+            flat.extend(item.metadata)
+            flat.append(item)
+        else:
+            flat.append(item)
+    return tp, flat
+
+
+def _fields(cls: type) -> dict[str, FieldInfo]:
+    """The schema class's fields, in order, with pydantic's view of each."""
+    return dict(cls.__pydantic_fields__)  # type: ignore[attr-defined]
+
+
+def _is_schema(tp: Any) -> bool:
+    return isinstance(tp, type) and hasattr(tp, "__pydantic_fields__")
+
+
+def _describe(tp: Any, metadata: Sequence[Any] = ()) -> str:
+    """What a field (annotation ``tp`` with ``metadata``) accepts, in words."""
+    tp, meta = _unpack(tp, metadata)
+    for item in meta:
+        extra = getattr(item, "json_schema_extra", None)
+        if isinstance(extra, dict) and "expected" in extra:
+            return str(extra["expected"])
+    if typing.get_origin(tp) is tuple:
+        args = typing.get_args(tp)
+        n = None if Ellipsis in args else len(args)
+        return f"a list of {n or 'any number of'} items, each {_describe(args[0])}"
+    if _is_schema(tp):
+        return f"a mapping with keys {', '.join(_fields(tp))}"
+    if typing.get_origin(tp) is Literal:
+        return "one of " + ", ".join(repr(c) for c in typing.get_args(tp))
     base = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}[tp]
-    if meta.get("range"):
-        lo, hi = meta["range"]
-        return f"{base} in [{lo:g}, {hi:g}]"
-    if meta.get("identifier"):
+    lower = [(m.ge, "[") for m in meta if isinstance(m, annotated_types.Ge)]
+    lower += [(m.gt, "(") for m in meta if isinstance(m, annotated_types.Gt)]
+    upper = [(m.le, "]") for m in meta if isinstance(m, annotated_types.Le)]
+    if lower and upper:
+        (lo, left), (hi, right) = lower[0], upper[0]
+        return f"{base} in {left}{lo:g}, {hi:g}{right}"
+    if any(isinstance(m, AfterValidator) and m.func is _is_identifier for m in meta):
         return "an identifier (letters, digits, '-', '_')"
     return base
 
 
-def _convert(value: Any, tp: Any, meta: Mapping[str, Any], key: str) -> Any:
-    """Check ``value`` against the type and metadata of the field at ``key``; return it typed."""
+def _error_line(cls: type, error: Mapping[str, Any], path: str) -> tuple[tuple, str]:
+    """One pydantic error as (its place in schema order, the one-line message).
 
-    def bad() -> ConfigError:
-        return ConfigError(f"{key}={value!r}: expected {_describe(tp, meta)}")
+    The place orders errors as a depth-first walk that checks a mapping's unknown keys
+    before its fields, so the reported error is the first such a walk meets.
+    """
+    ctx = error.get("ctx") or {}
+    if isinstance(ctx.get("error"), ConfigError):
+        return (), str(ctx["error"])
+    tp: Any = cls
+    meta: Sequence[Any] = ()
+    key, parent, place = path, path, []
+    for depth, item in enumerate(error["loc"], start=1):
+        tp, _ = _unpack(tp, meta)
+        if error["type"] == "missing" and depth == len(error["loc"]) and not _is_schema(tp):
+            # An item missing from a fixed-length list: the list is too short.
+            return tuple(place), f"{key}={error['input']!r}: expected {_describe(tp, meta)}"
+        parent = key
+        if _is_schema(tp):
+            fields = _fields(tp)
+            key = f"{key}.{item}" if key else str(item)
+            if item not in fields:
+                where = f"'{parent}'" if parent else "the top level"
+                accepts = ", ".join(fields)
+                return (*place, (-1, str(item))), f"unknown key '{key}'; {where} accepts: {accepts}"
+            place.append((list(fields).index(item), ""))
+            info = fields[item]
+            tp, meta = info.annotation, [info]
+        else:  # a tuple's element
+            key = f"{key}[{item}]"
+            place.append((int(item), ""))
+            tp, meta = typing.get_args(tp)[0], ()
+    if error["type"] == "missing":
+        return tuple(place), f"missing key '{key}': expected {_describe(tp, meta)}"
+    return tuple(place), f"{key}={error['input']!r}: expected {_describe(tp, meta)}"
 
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        elem = typing.get_args(tp)[0]
-        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
-            raise bad()
-        n = meta.get("length")
-        if n is not None and len(value) != n:
-            raise bad()
-        elem_meta = {k: v for k, v in meta.items() if k != "length"}
-        return tuple(_convert(v, elem, elem_meta, f"{key}[{i}]") for i, v in enumerate(value))
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, Mapping):
-            raise bad()
-        return build(tp, value, key)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise bad()
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad()
-        out: Any = value
-    elif tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise bad()
-        out = float(value)
-        if not math.isfinite(out):
-            raise bad()
-    elif tp is str:
-        if not isinstance(value, str):
-            raise bad()
-        out = value
-        if "choices" in meta and value not in meta["choices"]:
-            raise bad()
-        if meta.get("identifier") and not (
-            value and value.replace("-", "").replace("_", "").isalnum()
-        ):
-            raise bad()
-    else:  # pragma: no cover - schema authoring error
-        raise TypeError(f"unsupported schema type {tp!r} at {key}")
-    if meta.get("range"):
-        lo, hi = meta["range"]
-        if not lo <= out <= hi:
-            raise bad()
-    return out
+
+@functools.cache
+def _adapter(cls: type) -> TypeAdapter:
+    return TypeAdapter(cls)
 
 
 def build(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
-    """Build the dataclass ``cls`` from a plain mapping, checking every key and value.
+    """Build the schema class ``cls`` from a plain mapping, checking every key and value.
 
     ``path`` is the dotted key of ``data`` inside the whole config, for error messages.
+    Raises :class:`ConfigError` with one line: the first error in schema order, or the
+    first cross-field rule broken.
     """
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    prefix = f"{path}." if path else ""
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        where = f"'{path}'" if path else "the top level"
-        raise ConfigError(
-            f"unknown key '{prefix}{unknown[0]}'; {where} accepts: {', '.join(fields)}"
-        )
-    values = {}
-    for fname, f in fields.items():
-        if fname not in data:
-            raise ConfigError(
-                f"missing key '{prefix}{fname}': expected {_describe(hints[fname], f.metadata)}"
-            )
-        values[fname] = _convert(data[fname], hints[fname], f.metadata, prefix + fname)
-    return cls(**values)
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path or 'the config'}={data!r}: expected {_describe(cls)}")
+    try:
+        return _adapter(cls).validate_python(dict(data))
+    except ValidationError as exc:
+        lines = [_error_line(cls, e, path) for e in exc.errors()]
+        raise ConfigError(min(lines, key=lambda line: line[0])[1]) from None
 
 
 def to_dict(obj: Any) -> Any:
@@ -486,8 +576,8 @@ def group_options(group: str, config_dir: Path | None = None) -> list[str]:
     return sorted(p.stem for p in folder.glob("*.yaml"))
 
 
-def _check_override(text: str, config_dir: Path) -> None:
-    """Reject an override whose key the schema does not know, before Hydra sees it."""
+def _parse_override(text: str) -> Any:
+    """One Hydra override (its grammar: ``[1e-1,0]`` is a list of two numbers)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
@@ -498,13 +588,30 @@ def _check_override(text: str, config_dir: Path) -> None:
             f"cannot parse override '{text}': expected KEY=VALUE with a dotted KEY "
             f"({str(exc).splitlines()[0]})"
         ) from None
-    key = override.key_or_group
-    if not key:
+    if not override.key_or_group:
         raise ConfigError(f"cannot parse override '{text}': expected KEY=VALUE with a dotted KEY")
     if override.is_delete() or override.is_add() or override.is_force_add():
         raise ConfigError(
             f"override '{text}': adding or deleting keys is not supported; expected KEY=VALUE"
         )
+    return override
+
+
+def override_value(text: str) -> Any:
+    """The value of ``KEY=VALUE`` typed by Hydra's override grammar, as compose reads it.
+
+    Raises :class:`ConfigError` (one line) when it does not parse or is a sweep.
+    """
+    override = _parse_override(text)
+    if override.is_sweep_override():
+        raise ConfigError(f"override '{text}': sweeps are not supported; expected KEY=VALUE")
+    return override.value()
+
+
+def _check_override(text: str, config_dir: Path) -> None:
+    """Reject an override whose key the schema does not know, before Hydra sees it."""
+    override = _parse_override(text)
+    key = override.key_or_group
     if key in GROUPS:
         options = group_options(key, config_dir)
         value = override.value()
@@ -533,7 +640,8 @@ def compose(
     """Compose ``config/`` with Hydra, apply ``overrides`` and return the checked config.
 
     ``profile`` picks ``config/profile/{profile}.yaml`` (same as the override
-    ``profile=NAME``). Raises :class:`ConfigError` with a one-line message on any bad input.
+    ``profile=NAME``). Raises :class:`ConfigError` with a one-line message on any bad input,
+    cross-field rules included.
     """
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
@@ -618,15 +726,21 @@ def load_config(path: str | os.PathLike[str]) -> Config:
 
 
 __all__ = [
+    "PD_TORQUE_MIN_HZ",
+    "SCHEMA",
     "Config",
     "ConfigError",
+    "Coordinate",
     "DatagenConfig",
     "EvalConfig",
     "EvalSetup",
+    "Flag",
     "GaitConfig",
     "HipMount",
+    "Integer",
     "JointLimits",
     "MiqpConfig",
+    "Number",
     "PlannerConfig",
     "QpConfig",
     "ReportConfig",
@@ -639,10 +753,14 @@ __all__ = [
     "compose",
     "compose_from_snakemake",
     "config_yaml",
+    "default_config_dir",
     "eval_setup",
+    "group_options",
     "load_config",
     "nearest_milestone",
+    "override_value",
     "save_config",
+    "schema_keys",
     "to_dict",
     "walk_setup",
 ]

@@ -23,6 +23,10 @@ from types import MappingProxyType
 # Section 4: dataset.
 RUNS = 400
 CYCLES = 2508
+# "every iteration of the simulation of the walking motion consisted of 60 time steps, which
+# resulted in 60 values for each joint for each iteration": a cycle of four iterations is the
+# models' 240 outputs, so this is a constant of the reproduction, not a setting.
+SAMPLES_PER_ITERATION = 60
 
 # Section 5.3, Figure 6: training.
 EPOCHS = (100, 500, 1000, 2500, 5000, 7500, 10000)  # Section 5.3.4's list omits 2500

@@ -1,4 +1,5 @@
 # Data generation (Algorithm 1): one job per run, then the cleaning of all runs into cycles.
+from paperrepro.paper import SAMPLES_PER_ITERATION
 
 
 rule generate_run:
@@ -43,7 +44,7 @@ rule fig3:
         figure=report(f"{OUT}/figures/fig3.png", category="Dataset", caption="../report/fig3.rst"),
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
-        samples_per_cycle=N_LEGS * CFG.planner.gait.samples_per_iteration,  # a step per leg
+        samples_per_cycle=N_LEGS * SAMPLES_PER_ITERATION,  # a step per leg
         dpi=CFG.report.dpi,
     log:
         f"{OUT}/logs/fig3.log",

@@ -15,20 +15,24 @@ import json
 import sys
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+from pydantic import Field
+from pydantic.dataclasses import dataclass
 
 from paperrepro.config import (
+    SCHEMA,
     Config,
     ConfigError,
+    Coordinate,
+    Flag,
+    Integer,
     build,
-    choice,
     compose,
-    flag,
     nearest_milestone,
-    span,
+    override_value,
 )
 from paperrepro.experiments.evaluation import make_policy, perturbation, perturbed_walk
 from paperrepro.learning.backend import configure
@@ -37,15 +41,17 @@ from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkResult
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class WalkOptions:
-    method: str = choice("cm", "pm", doc="cm: the planner online; pm: the joint models")
-    start: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
-    goal: tuple[float, ...] = span(-100.0, 100.0, length=2, doc="(x, y) m")
-    gui: bool = flag(doc="open PyBullet's window when a display exists")
-    epochs: int = span(1, 100000, doc="PM: the milestone of train.epochs", default=1)
-    trial: int = span(0, 1000, doc="apply trial t's perturbation (0: none)", default=0)
-    models: str = field(default="", metadata={"doc": "PM: the models directory"})
+    """This command's own options, checked like the config (one-line errors)."""
+
+    method: Literal["cm", "pm"] = Field(description="cm: the planner online; pm: the models")
+    start: tuple[Coordinate, Coordinate] = Field(description="(x, y) m")
+    goal: tuple[Coordinate, Coordinate] = Field(description="(x, y) m")
+    gui: Flag = Field(description="open PyBullet's window when a display exists")
+    epochs: Integer = Field(default=1, ge=1, le=100000, description="PM: a train.epochs milestone")
+    trial: Integer = Field(default=0, ge=0, le=1000, description="trial t's perturbation (0: none)")
+    models: str = Field(default="", description="PM: the models directory")
 
 
 OPTION_KEYS = tuple(WalkOptions.__dataclass_fields__)
@@ -53,14 +59,13 @@ OPTION_KEYS = tuple(WalkOptions.__dataclass_fields__)
 
 def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
     """Split the command line into this command's options and config overrides."""
-    import yaml
-
     own: dict = {}
     overrides = []
     for arg in argv:
         key, sep, value = arg.partition("=")
         if sep and key in OPTION_KEYS:
-            own[key] = yaml.safe_load(value)
+            # Hydra's grammar, as for the overrides: [1e-1,0] is two numbers; a path is text.
+            own[key] = value if key == "models" else override_value(arg)
         elif not sep:
             raise ConfigError(f"argument '{arg}': expected KEY=VALUE")
         else:

@@ -16,6 +16,7 @@ import numpy as np
 
 from paperrepro.config import DatagenConfig, WalkSetup
 from paperrepro.experiments.pairs import start_goal
+from paperrepro.paper import SAMPLES_PER_ITERATION
 from paperrepro.planning.gait import nominal_stance
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.planning.zmp import signed_margin, support_polygon
@@ -50,7 +51,7 @@ def _zmp_margins(plan) -> np.ndarray:
 
 def record(setup: WalkSetup, run: int, result: WalkResult) -> dict[str, np.ndarray]:
     """The arrays of a run's ``.npz`` (see the module docstring)."""
-    per_step = setup.planner.gait.samples_per_iteration
+    per_step = SAMPLES_PER_ITERATION
     rows: dict[str, list] = {k: [] for k in (
         "cycle", "S", "G", "targets", "measured", "steps", "qp_solved", "qp_pruned",
         "qp_infeasible", "cost", "plan_s", "zmp_margin_min", "stride", "shift",

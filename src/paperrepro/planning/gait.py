@@ -1,6 +1,6 @@
 """The crawl gait: nominal stance, leg order, phase timing and swing-foot trajectories.
 
-One iteration (leg step) is ``samples_per_iteration`` control samples: first a four-leg
+One iteration (leg step) is ``paper.SAMPLES_PER_ITERATION`` control samples: first a four-leg
 shift of ``shift`` samples, in which the COM moves into the next support triangle, then the
 swing of one leg over the rest. Four iterations, one per leg, make a cycle. The nominal
 stance puts each foot ``L1 + foot_reach`` from its hip along the mounting direction, on the

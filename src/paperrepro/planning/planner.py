@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from paperrepro.config import Config, WalkSetup
+from paperrepro.paper import SAMPLES_PER_ITERATION
 from paperrepro.planning import com_qp, gait, miqp
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
@@ -86,7 +87,7 @@ class CrawlPlanner:
         self.stance = gait.nominal_stance(cfg, self.model)
         g = cfg.planner.gait
         self.dt = 1.0 / g.control_rate_hz
-        self.per_step = g.samples_per_iteration
+        self.per_step = SAMPLES_PER_ITERATION
         self.samples = ITERATIONS_PER_CYCLE * self.per_step
         nominal = np.array([0.0, 0.0, g.hip_height, 0.0, 0.0, 0.0])
         com = kinematics.centre_of_mass(self.model, self.stance.angles, nominal)
