@@ -2,19 +2,33 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from types import SimpleNamespace
 
 import pytest
 
+from paperrepro.apps.walk import parse_args
 from paperrepro.config import (
     Config,
     ConfigError,
+    DatagenConfig,
+    EvalSetup,
+    TrainConfig,
+    WalkSetup,
+    build,
     compose,
     compose_from_snakemake,
     config_yaml,
+    eval_setup,
     load_config,
     save_config,
+    steps_per_sample_ratio,
+    to_dict,
+    walk_setup,
 )
+from paperrepro.paper import SAMPLES_PER_ITERATION
+from paperrepro.sim.world import steps_per_sample
 
 
 def test_default_composes_to_typed_config(cfg: Config) -> None:
@@ -58,8 +72,14 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["train.backend=torch"], None, ["train.backend", "'torch'", "'jax', 'tensorflow'"]),
         (["eval.goal=[1,2,3]"], None, ["eval.goal", "2 items"]),
         (["train.epochs=[500,100]"], None, ["train.epochs", "increasing"]),
-        (["planner.miqp.shift_samples=[20,60]"], None, ["shift_samples", "below"]),
-        (["robot.joints.0=1"], None, ["robot.joints"]),
+        (["planner.miqp.shift_samples=[20,60]"], None, ["shift_samples", "below", "60"]),
+        (["robot.joints.0=1"], None, ["robot.joints[0]=1", "a mapping with keys lower"]),
+        (["robot.joints.5.lower=0"], None, ["'robot.joints' accepts: 0, 1, 2"]),
+        (["sim.gravity.x=1"], None, ["'sim.gravity' has no keys", "sim.gravity=VALUE"]),
+        (["robot.link_lengths=[0.1,0.2]"], None, ["link_lengths=[0.1, 0.2]", "3 items"]),
+        (["eval.goal=[1,200]"], None, ["eval.goal[1]=200", "a number in [-100, 100]"]),
+        (["sim.friction_anchor=1"], None, ["sim.friction_anchor=1", "a boolean"]),
+        (["exp=a/b"], None, ["exp='a/b'", "an identifier"]),
         ([], "nope", ["unknown profile 'nope'", "default, paper"]),
         (["robot=nope"], None, ["unknown robot 'nope'", "sprawler"]),
         (["train.epochs=[1"], None, ["cannot parse override", "train.epochs=[1"]),
@@ -67,6 +87,21 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["sim.actuator=pd_torque"], None, ["sim.physics_hz=180", "pd_torque", ">= 240"]),
         (["eval.heldout_seed=0"], None, ["eval.heldout_seed=0", "datagen.seed=0"]),
         (["eval.fold=4"], None, ["eval.fold=4", "n_repeats = 4"]),
+        # The rules found accepted before and failing later, in a job or in the data.
+        (["sim.physics_hz=100"], None, ["sim.physics_hz=100", "multiple", "control_rate_hz=60"]),
+        (["planner.gait.control_rate_hz=50"], None, ["sim.physics_hz=180", "control_rate_hz=50"]),
+        (["train.batch_size=2"], None, ["train.batch_size=2: expected 1", "only batch size"]),
+        (["planner.gait.stride_max=0"], None, ["planner.gait.stride_max=0", "(0, 0.5]"]),
+        (
+            ["planner.gait.samples_per_iteration=50"],
+            None,
+            ["unknown key 'planner.gait.samples_per_iteration'", "accepts: control_rate_hz"],
+        ),
+        (["sim.gravity=0"], None, ["sim.gravity=0", "(0, 20]"]),
+        (["robot.joints.1.upper=-2"], None, ["robot.joints[1] (j2)", "lower < upper"]),
+        (["datagen.min_distance=2"], None, ["datagen.min_distance=2.0", "max_distance=1.25"]),
+        (["eval.fall_height=0.2"], None, ["eval.fall_height=0.2", "hip_height=0.15"]),
+        (["planner.miqp.stride_fractions=[]"], None, ["stride_fractions=[]", "one stride"]),
     ],
 )
 def test_bad_input_is_one_line_naming_key_and_accepted(overrides, profile, must_contain) -> None:
@@ -105,3 +140,131 @@ def test_non_finite_numbers_are_refused() -> None:
     with pytest.raises(ConfigError, match=r"sim\.gravity"):
         compose(["sim.gravity=nan"])
     assert not math.isnan(compose().sim.gravity)
+
+
+def test_yaml_integers_of_float_fields_stay_floats_and_lists_tuples(cfg: Config) -> None:
+    assert compose(["sim.physics_hz=240"]).sim.physics_hz == 240.0
+    assert type(compose(["sim.physics_hz=240"]).sim.physics_hz) is float
+    assert type(cfg.eval.start) is tuple and type(cfg.eval.start[0]) is float  # YAML 0.0
+    assert type(cfg.train.epochs) is tuple and type(cfg.train.epochs[0]) is int
+    assert type(cfg.robot.hips) is tuple and type(to_dict(cfg)["robot"]["hips"]) is list
+    assert to_dict(cfg)["planner"]["gait"]["control_rate_hz"] == 60.0
+
+
+def test_samples_per_iteration_is_the_papers_constant(cfg: Config) -> None:
+    assert SAMPLES_PER_ITERATION == 60
+    assert "samples_per_iteration" not in to_dict(cfg)["planner"]["gait"]
+
+
+def test_float_for_an_integer_and_a_string_for_a_number_are_refused() -> None:
+    with pytest.raises(ConfigError, match=r"^train\.seed=1\.0: expected an integer in "):
+        compose(["train.seed=1.0"])
+    with pytest.raises(ConfigError, match=r"^sim\.gravity='9': expected a number in \(0, 20\]$"):
+        compose(["sim.gravity='9'"])
+
+
+def test_the_first_error_in_schema_order_is_reported(cfg: Config) -> None:
+    data = to_dict(cfg)
+    data["train"] = {**data["train"], "zz": 1, "seed": -1}
+    data["eval"] = {**data["eval"], "trials": 0}
+    with pytest.raises(ConfigError, match=r"^unknown key 'train\.zz'; 'train' accepts: backend"):
+        build(Config, data)  # train comes before eval, and its unknown key before its fields
+    del data["train"]["zz"]
+    with pytest.raises(ConfigError, match=r"^train\.seed=-1: expected an integer in \[0, "):
+        build(Config, data)
+    del data["report"]
+    data["train"]["seed"] = 0
+    with pytest.raises(ConfigError, match=r"^eval\.trials=0: "):
+        build(Config, data)
+    data["eval"]["trials"] = 1
+    with pytest.raises(
+        ConfigError, match=r"^missing key 'report': expected a mapping with keys dpi"
+    ):
+        build(Config, data)
+
+
+def test_a_slice_names_its_keys_from_its_path(cfg: Config) -> None:
+    data = {**to_dict(cfg.datagen), "runs": 0}
+    with pytest.raises(ConfigError, match=r"^datagen\.runs=0: expected an integer in \[1, "):
+        build(DatagenConfig, data, "datagen")
+    with pytest.raises(ConfigError, match=r"^datagen=3: expected a mapping with keys runs"):
+        build(DatagenConfig, 3, "datagen")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("group", "key", "value", "message"),
+    [
+        ("sim", "physics_hz", 100.0, "sim.physics_hz=100: expected a whole multiple"),
+        ("sim", "physics_hz", 150.0, "sim.physics_hz=150: expected a whole multiple"),
+        ("eval", "fall_height", 0.15, "eval.fall_height=0.15: expected a height below"),
+    ],
+)
+def test_the_walking_parts_check_the_same_rules(cfg, group, key, value, message) -> None:
+    """The workflow's scripts rebuild WalkSetup and EvalSetup: they run the rules too."""
+    for cls, part in ((WalkSetup, walk_setup(cfg)), (EvalSetup, eval_setup(cfg))):
+        data = to_dict(part)
+        data[group][key] = value
+        with pytest.raises(ConfigError) as info:
+            build(cls, data)
+        assert str(info.value).startswith(message)
+    assert build(WalkSetup, to_dict(walk_setup(cfg))) == walk_setup(cfg)
+    assert build(EvalSetup, to_dict(eval_setup(cfg))) == eval_setup(cfg)
+
+
+def test_heldout_and_distance_rules_hold_for_the_evaluation_part(cfg: Config) -> None:
+    data = to_dict(eval_setup(cfg))
+    data["eval"]["heldout_seed"] = data["datagen"]["seed"]
+    with pytest.raises(ConfigError, match=r"^eval\.heldout_seed=0: expected a seed other than"):
+        build(EvalSetup, data)
+    data["eval"]["heldout_pairs"] = 0  # no held-out pairs: the seed does not matter
+    assert build(EvalSetup, data).eval.heldout_pairs == 0
+    data["datagen"]["min_distance"] = 3.0
+    with pytest.raises(ConfigError, match=r"^datagen\.min_distance=3\.0: expected at most"):
+        build(EvalSetup, data)
+
+
+def test_a_pd_torque_world_needs_240_hz_and_a_multiple_of_the_control_rate() -> None:
+    assert compose(["sim.actuator=pd_torque", "sim.physics_hz=240"]).sim.physics_hz == 240.0
+    with pytest.raises(ConfigError, match=r"^sim\.physics_hz=270: expected a whole multiple"):
+        compose(["sim.actuator=pd_torque", "sim.physics_hz=270"])
+
+
+@pytest.mark.parametrize(
+    ("physics_hz", "control_rate_hz"),
+    [(180.0, 60.0), (240.0, 60.0), (100.0, 60.0), (60.0, 60.0), (60.0, 120.0), (1000.0, 3.0)],
+)
+def test_the_rate_rule_is_the_worlds(physics_hz: float, control_rate_hz: float) -> None:
+    """A config the rule accepts builds a world: the same test as sim.world's."""
+    rates = SimpleNamespace(
+        sim=SimpleNamespace(physics_hz=physics_hz),
+        planner=SimpleNamespace(gait=SimpleNamespace(control_rate_hz=control_rate_hz)),
+    )
+    try:
+        expected = steps_per_sample(rates)
+    except ValueError:
+        expected = None
+    assert steps_per_sample_ratio(physics_hz, control_rate_hz) == expected
+
+
+def test_trainer_settings_rebuild_and_replace_with_checks() -> None:
+    train = compose(profile="tiny").train
+    assert build(TrainConfig, to_dict(train), "train") == train
+    assert dataclasses.replace(train, seed=9).seed == 9
+    with pytest.raises(ValueError, match="batch_size"):
+        dataclasses.replace(train, batch_size=2)  # a direct construction checks as well
+
+
+def test_walk_options_read_values_as_overrides_do() -> None:
+    options, cfg = parse_args(["goal=[1e-1,0]", "start=[0, 0.05]", "trial=2", "models=a b/c"])
+    assert options.goal == (0.1, 0.0) and options.start == (0.0, 0.05)
+    assert options.trial == 2 and options.models == "a b/c" and options.method == "cm"
+    assert options.epochs == 200 and cfg.exp == "default"
+    for args, text in [
+        (["goal=[0,"], "cannot parse override 'goal=[0,'"),
+        (["method=cm,pm"], "override 'method=cm,pm': sweeps are not supported"),
+        (["gui=1"], "gui=1: expected a boolean"),
+        (["epochs=4.0"], "epochs=4.0: expected an integer in [1, 100000]"),
+    ]:
+        with pytest.raises(ConfigError) as info:
+            parse_args(args)
+        assert str(info.value).startswith(text) and "\n" not in str(info.value)

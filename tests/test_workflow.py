@@ -61,6 +61,34 @@ def test_bad_config_stops_before_any_job_with_one_line(
     assert not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        (
+            "sim.physics_hz=100",
+            "sim.physics_hz=100: expected a whole multiple of planner.gait.control_rate_hz=60",
+        ),
+        ("train.batch_size=2", "train.batch_size=2: expected 1, the only batch size the trainer"),
+        ("planner.gait.stride_max=0", "planner.gait.stride_max=0: expected a number in (0, 0.5]"),
+        (
+            "planner.gait.samples_per_iteration=50",
+            "unknown key 'planner.gait.samples_per_iteration' in override "
+            "'planner.gait.samples_per_iteration=50'; 'planner.gait' accepts: control_rate_hz, ",
+        ),
+    ],
+)
+def test_bad_cross_field_override_stops_the_dry_run_before_any_job(
+    snakemake, tmp_path, override, expected
+) -> None:
+    """Values accepted before and failing in a job (or in the data) stop ``snakemake -n``."""
+    run = snakemake(tmp_path, "-n", "-q", "all", "--config", f"overrides={override}")
+    assert run.returncode != 0
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("paperrepro: config error: "), run.stderr
+    assert expected in lines[0]
+    assert not (tmp_path / "results").exists()
+
+
 def test_run_writes_resolved_config_and_urdf(snakemake, tmp_path: Path, bullet) -> None:
     overrides = "overrides=robot.mounting=printed datagen.runs=7 train.epochs=[3,9]"
     targets = ["results/default/config.yaml", "results/default/robot/robot.urdf"]

@@ -620,16 +620,30 @@ def _check_override(text: str, config_dir: Path) -> None:
                 f"unknown {key} '{value}' in override '{text}'; available: {', '.join(options)}"
             )
         return
-    keys = schema_keys()
-    if key not in keys:
-        parent = key.rpartition(".")[0]
-        while parent and parent not in keys:  # name the deepest node that does exist
-            parent = parent.rpartition(".")[0]
-        accepted = [k.rpartition(".")[2] for k in keys if k.rpartition(".")[0] == parent]
-        where = f"'{parent}'" if parent else "the top level"
-        raise ConfigError(
-            f"unknown key '{key}' in override '{text}'; {where} accepts: {', '.join(accepted)}"
-        )
+    # Walk the dotted key down the schema: a mapping takes its field names, a fixed-length
+    # list its indices (robot.joints.1.upper), so the deepest node that exists is named.
+    tp: Any = Config
+    parent = ""
+    for part in key.split("."):
+        if dataclasses.is_dataclass(tp):
+            accepted = [f.name for f in dataclasses.fields(tp)]
+            following = typing.get_type_hints(tp).get(part)
+        elif typing.get_origin(tp) is tuple and Ellipsis not in typing.get_args(tp):
+            accepted = [str(i) for i in range(len(typing.get_args(tp)))]
+            following = typing.get_args(tp)[0]
+        else:
+            accepted, following = [], None
+        if not accepted:
+            raise ConfigError(
+                f"unknown key '{key}' in override '{text}'; '{parent}' has no keys: "
+                f"expected {parent}=VALUE"
+            )
+        if part not in accepted:
+            where = f"'{parent}'" if parent else "the top level"
+            raise ConfigError(
+                f"unknown key '{key}' in override '{text}'; {where} accepts: {', '.join(accepted)}"
+            )
+        tp, parent = following, f"{parent}.{part}" if parent else part
 
 
 def compose(
