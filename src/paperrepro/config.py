@@ -203,6 +203,8 @@ class TrainConfig:
     epochs: tuple[Annotated[Integer, Field(ge=1, le=100000)], ...] = Field(
         description="epoch milestones, increasing"
     )
+    # The stacked trainer steps every member one sample at a time; "expected" replaces the
+    # generated "[1, 1]" in the error, to say why.
     batch_size: Integer = Field(
         ge=1,
         le=1,
