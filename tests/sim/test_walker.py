@@ -49,7 +49,8 @@ def test_walks_are_deterministic(tmp_path: Path) -> None:
 def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
     timed = walk(tmp_path, ["eval.time_limit=5"], goal=(1.0, 0.0))
     assert timed.status == "time_limit" and len(timed.cycles) == 2
-    fell = walk(tmp_path, ["eval.fall_height=0.16"])  # above the standing height: down at once
+    # Femur and tibia motors of 0.05 N m cannot carry the body: it sinks in the first cycle.
+    fell = walk(tmp_path, ["robot.joints.1.effort=0.05", "robot.joints.2.effort=0.05"])
     assert fell.status == "fell" and "base height" in fell.reason
     failed = walk(tmp_path, ["planner.qp.zmp_margin=0.2"])
     assert failed.status == "failed" and not failed.cycles
