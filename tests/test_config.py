@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from types import SimpleNamespace
 
 import pytest
 
@@ -28,7 +27,6 @@ from paperrepro.config import (
     walk_setup,
 )
 from paperrepro.paper import SAMPLES_PER_ITERATION
-from paperrepro.sim.world import steps_per_sample
 
 
 def test_default_composes_to_typed_config(cfg: Config) -> None:
@@ -230,19 +228,18 @@ def test_a_pd_torque_world_needs_240_hz_and_a_multiple_of_the_control_rate() -> 
 
 
 @pytest.mark.parametrize(
-    ("physics_hz", "control_rate_hz"),
-    [(180.0, 60.0), (240.0, 60.0), (100.0, 60.0), (60.0, 60.0), (60.0, 120.0), (1000.0, 3.0)],
+    ("physics_hz", "control_rate_hz", "expected"),
+    [
+        (180.0, 60.0, 3),
+        (240.0, 60.0, 4),
+        (100.0, 60.0, None),
+        (60.0, 60.0, 1),
+        (60.0, 120.0, None),
+        (1000.0, 3.0, None),
+        (180.0 + 1e-10, 60.0, 3),
+    ],
 )
-def test_the_rate_rule_is_the_worlds(physics_hz: float, control_rate_hz: float) -> None:
-    """A config the rule accepts builds a world: the same test as sim.world's."""
-    rates = SimpleNamespace(
-        sim=SimpleNamespace(physics_hz=physics_hz),
-        planner=SimpleNamespace(gait=SimpleNamespace(control_rate_hz=control_rate_hz)),
-    )
-    try:
-        expected = steps_per_sample(rates)
-    except ValueError:
-        expected = None
+def test_the_rate_rule(physics_hz: float, control_rate_hz: float, expected) -> None:
     assert steps_per_sample_ratio(physics_hz, control_rate_hz) == expected
 
 

@@ -345,8 +345,8 @@ PD_TORQUE_MIN_HZ = 240.0
 def steps_per_sample_ratio(physics_hz: float, control_rate_hz: float) -> int | None:
     """Physics steps per control sample, or None unless the rates divide exactly.
 
-    The same test as :func:`paperrepro.sim.world.steps_per_sample` (relative 1e-9), so a
-    config accepted here builds a world.
+    The one test of the rates (relative 1e-9): :func:`paperrepro.sim.world.steps_per_sample`
+    calls it, so a config accepted here builds a world.
     """
     ratio = physics_hz / control_rate_hz
     steps = round(ratio)

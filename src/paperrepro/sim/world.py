@@ -33,7 +33,7 @@ import numpy as np
 import pybullet_data
 from numpy.typing import ArrayLike
 
-from paperrepro.config import SimConfig
+from paperrepro.config import SimConfig, steps_per_sample_ratio
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS, N_LEGS
 from paperrepro.robot.stance import Robot
@@ -146,13 +146,13 @@ def interpolate_targets(previous: np.ndarray, targets: np.ndarray, steps: int) -
 
 
 def steps_per_sample(physics: float, control: float) -> int:
-    """Physics steps per control sample (rates in Hz); ValueError unless they divide exactly."""
-    ratio = physics / control
-    steps = round(ratio)
-    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+    """Physics steps per control sample (rates in Hz); ValueError unless they divide exactly
+    (the config's own rule, :func:`paperrepro.config.steps_per_sample_ratio`)."""
+    steps = steps_per_sample_ratio(physics, control)
+    if steps is None:
         raise ValueError(
             f"sim.physics_hz={physics:g} / planner.gait.control_rate_hz={control:g} = "
-            f"{ratio:.6g}: expected a whole number of physics steps per control sample"
+            f"{physics / control:.6g}: expected a whole number of physics steps per control sample"
         )
     return steps
 
