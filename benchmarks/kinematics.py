@@ -99,8 +99,10 @@ def main() -> None:
     np.testing.assert_allclose(loop_ik_fk(model, feet, pose), feet, atol=1e-12)
     vec = median_seconds(vector_ik_fk, model, feet, pose)
     loop = median_seconds(loop_ik_fk, model, feet, pose)
-    print(f"FK+IK of {STEPS} steps x 4 legs: vectorised {vec * 1e3:.3f} ms, "
-          f"per-sample loop {loop * 1e3:.3f} ms (medians of {REPEATS})")  # fmt: skip
+    print(
+        f"FK+IK of {STEPS} steps x 4 legs: vectorised {vec * 1e3:.3f} ms, "
+        f"per-sample loop {loop * 1e3:.3f} ms (medians of {REPEATS})"
+    )
     result = {
         "benchmark": "kinematics",
         "steps": STEPS,

@@ -76,8 +76,10 @@ def main() -> int:
     base_ms = 1e3 * statistics.median(base_s)
     print(f"PM inference per cycle:     median {pm_ms:.4f} ms over {REPEATS}")
     print(f"predict per joint x 12:     median {base_ms:.2f} ms over {BASELINE_REPEATS}")
-    print(f"CM planning per cycle:      median {statistics.median(cm_ms):.2f} ms over "
-          f"{len(cm_ms)} cycles of the paper's walk")  # fmt: skip
+    print(
+        f"CM planning per cycle:      median {statistics.median(cm_ms):.2f} ms over "
+        f"{len(cm_ms)} cycles of the paper's walk"
+    )
     print(f"PM and predict agree within {agreement:.2e} rad")
     result = {
         "pm_cycle_ms_median": round(pm_ms, 5),

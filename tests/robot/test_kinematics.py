@@ -50,8 +50,9 @@ def test_forward_matches_the_dh_chain_of_table_1(model: RobotModel) -> None:
         world = homogeneous(Rotation.from_euler("ZYX", pose[:2:-1]).as_matrix(), pose[:3])
         ours = K.forward(model, q, pose)
         for leg in range(4):
-            base = homogeneous(Rotation.from_euler("z", model.mount_angles[leg]).as_matrix(),
-                               model.hips[leg])  # fmt: skip
+            base = homogeneous(
+                Rotation.from_euler("z", model.mount_angles[leg]).as_matrix(), model.hips[leg]
+            )
             t1, t2, t3 = q[3 * leg : 3 * leg + 3]
             chain = world @ base @ dh(t1, -np.pi / 2, l1) @ dh(t2, 0, l2) @ dh(t3, 0, l3)
             np.testing.assert_allclose(ours[leg], chain[:3, 3], atol=1e-12)

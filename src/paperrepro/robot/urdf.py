@@ -100,18 +100,23 @@ def urdf_xml(cfg: RobotConfig) -> str:
         names = JOINT_NAMES[3 * leg : 3 * leg + 3]
         links = [f"{n}_link" for n in names]
         hip = model.hips[leg]
-        _joint(
-            robot, names[0], "revolute", BODY_LINK, links[0], tuple(hip),
-            rpy=(0.0, 0.0, float(model.mount_angles[leg])), axis=(0, 0, 1), limits=cfg.joints[0],
-        )  # fmt: skip
-        _joint(
-            robot, names[1], "revolute", links[0], links[1], (l1, 0.0, 0.0),
-            axis=(0, 1, 0), limits=cfg.joints[1],
-        )  # fmt: skip
-        _joint(
-            robot, names[2], "revolute", links[1], links[2], (l2, 0.0, 0.0),
-            axis=(0, 1, 0), limits=cfg.joints[2],
-        )  # fmt: skip
+        # Coxa about z at the hip, turned to the mounting direction; femur and tibia about y.
+        parents = (BODY_LINK, links[0], links[1])
+        origins = (tuple(hip), (l1, 0.0, 0.0), (l2, 0.0, 0.0))
+        turns = ((0.0, 0.0, float(model.mount_angles[leg])), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        axes = ((0, 0, 1), (0, 1, 0), (0, 1, 0))
+        for k in range(3):
+            _joint(
+                robot,
+                names[k],
+                "revolute",
+                parents[k],
+                links[k],
+                origins[k],
+                rpy=turns[k],
+                axis=axes[k],
+                limits=cfg.joints[k],
+            )
         for link, length, mass in zip(links, cfg.link_lengths, cfg.link_masses, strict=True):
             _rod_link(robot, link, length, mass, cfg.link_radius)
         foot = foot_link_name(leg)
