@@ -2,9 +2,10 @@
 
 States come from real closed-loop walks in PyBullet (which also give the physics real-time
 factor). Each recorded state is re-planned by the planner (sparse QP rows prebuilt per
-timing, MIQP enumeration with pruning, IK) and by a baseline that is the same planner with
-every candidate's QP assembled densely from scratch, row by row, as a direct transcription
-of Table 3 and Eq. 10-11 would do, and solved by the same piqp. Both must choose the same
+timing, MIQP enumeration with pruning, IK) and by a baseline that is the same planner given
+another solve function (``CrawlPlanner(cfg, solve=dense_solve)``): every candidate's QP
+assembled densely from scratch, row by row, as a direct transcription of Table 3 and
+Eq. 10-11 would do, and solved by the same piqp. Both must choose the same
 candidate. Times are per iteration (a cycle's plan / 4). Last stdout line: JSON.
 """
 
@@ -22,78 +23,82 @@ from qpsolvers import Problem, solve_problem
 
 from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
-from paperrepro.planning import com_qp
+from paperrepro.planning.com_qp import PIQP_SETTINGS, ComQp, ComQpInfeasible, ComSolution
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
 from paperrepro.planning.quintic import basis, cost_matrix
+from paperrepro.planning.zmp import zmp_at_height
 
 PAIRS = [((0.0, 0.0), (0.0, -0.25)), ((0.0, 0.0), (0.8, 0.3)), ((0.5, -0.5), (-0.3, 0.2))]
 REPEATS = 5
 
 
-class DenseBaselinePlanner(CrawlPlanner):
-    """The same planner, but each QP is built densely from nothing, every time."""
+def dense_solve(qp: ComQp) -> ComSolution:
+    """The same COM QP built densely from nothing, every time, and solved by the same piqp."""
+    t0 = time.perf_counter()
+    structure = qp.structure
+    durations = structure.durations
+    n = len(durations)
+    nv = 12 * n
+    h_com, g = structure.com_height_m, structure.gravity
+    samples = structure.samples_per_segment
+    start, end, margin = qp.start, qp.end, qp.margin
+    P = np.zeros((nv, nv))
+    rows, rhs = [], []
 
-    def solve_qp(self, shift, halfplanes, start, end, margin, labels) -> com_qp.ComSolution:
-        t0 = time.perf_counter()
-        durations = self._durations(shift)
-        n = len(durations)
-        nv = 12 * n
-        h_com, g = self.com_height, self.cfg.sim.gravity
-        samples = self.cfg.planner.qp.zmp_samples_per_segment
-        P = np.zeros((nv, nv))
-        rows, rhs = [], []
+    def state_row(k: int, axis: int, t: float, d: int) -> np.ndarray:
+        row = np.zeros(nv)
+        row[axis * 6 * n + 6 * k : axis * 6 * n + 6 * k + 6] = basis(t, d)[0]
+        return row
 
-        def state_row(k: int, axis: int, t: float, d: int) -> np.ndarray:
-            row = np.zeros(nv)
-            row[axis * 6 * n + 6 * k : axis * 6 * n + 6 * k + 6] = basis(t, d)[0]
-            return row
-
-        for k, T in enumerate(durations):
-            for axis in range(2):
-                i = axis * 6 * n + 6 * k
-                P[i : i + 6, i : i + 6] = 2 * cost_matrix(T)
+    for k, T in enumerate(durations):
         for axis in range(2):
-            for d in range(3):
-                rows.append(state_row(0, axis, 0.0, d))
-                rhs.append(start[axis, d])
-                if not np.isnan(end[axis, d]):
-                    rows.append(state_row(n - 1, axis, durations[-1], d))
-                    rhs.append(end[axis, d])
-                for k in range(n - 1):
-                    rows.append(state_row(k, axis, durations[k], d) - state_row(k + 1, axis, 0, d))
-                    rhs.append(0.0)
-        G, h = [], []
-        for k, T in enumerate(durations):
-            for t in np.linspace(0.0, T, samples):
-                zmp = basis(t, 0)[0] - (h_com / g) * basis(t, 2)[0]
-                for p, q, r in halfplanes[k]:
-                    row = np.zeros(nv)
-                    row[6 * k : 6 * k + 6] = p * zmp
-                    row[6 * n + 6 * k : 6 * n + 6 * k + 6] = q * zmp
-                    G.append(row)
-                    h.append(-margin - r)
-        problem = Problem(P, np.zeros(nv), np.array(G), np.array(h), np.array(rows), np.array(rhs))
-        solution = solve_problem(problem, solver="piqp", **com_qp.PIQP_SETTINGS)
-        if not solution.found:
-            raise com_qp.ComQpInfeasible(
-                "dense baseline: infeasible", segment=0, label="", family="", status=""
-            )
-        z = solution.x
-        coeffs = z.reshape(2, n, 6).transpose(1, 0, 2)
-        return com_qp.ComSolution(
-            coeffs=coeffs,
-            durations=np.asarray(durations),
-            cost=float(0.5 * z @ P @ z),
-            zmp_min_margin=float(np.min(np.array(h) + margin - np.array(G) @ z)),
-            solve_time_s=time.perf_counter() - t0,
-            status="PIQP_SOLVED",
-            margin=margin,
-            com_height_m=h_com,
-            gravity=g,
-            samples_per_segment=samples,
-            continuity_residual=0.0,
-            iterations=-1,
+            i = axis * 6 * n + 6 * k
+            P[i : i + 6, i : i + 6] = 2 * cost_matrix(T)
+    for axis in range(2):
+        for d in range(3):
+            rows.append(state_row(0, axis, 0.0, d))
+            rhs.append(start[axis, d])
+            if end is not None and not np.isnan(end[axis, d]):
+                rows.append(state_row(n - 1, axis, durations[-1], d))
+                rhs.append(end[axis, d])
+            for k in range(n - 1):
+                rows.append(state_row(k, axis, durations[k], d) - state_row(k + 1, axis, 0, d))
+                rhs.append(0.0)
+    G, h = [], []
+    for k, T in enumerate(durations):
+        for t in np.linspace(0.0, T, samples):
+            zmp = zmp_at_height(basis(t, 0)[0], basis(t, 2)[0], h_com, g)
+            for p, q, r in qp.halfplanes[k]:
+                row = np.zeros(nv)
+                row[6 * k : 6 * k + 6] = p * zmp
+                row[6 * n + 6 * k : 6 * n + 6 * k + 6] = q * zmp
+                G.append(row)
+                h.append(-margin - r)
+    problem = Problem(P, np.zeros(nv), np.array(G), np.array(h), np.array(rows), np.array(rhs))
+    solution = solve_problem(problem, solver="piqp", **PIQP_SETTINGS)
+    if not solution.found:
+        raise ComQpInfeasible(
+            "dense baseline: infeasible", segment=0, label=qp.labels[0], family="", status=""
         )
+    z = solution.x
+    coeffs = z.reshape(2, n, 6).transpose(1, 0, 2)
+    return ComSolution(
+        coeffs=coeffs,
+        durations=np.asarray(durations),
+        cost=float(0.5 * z @ P @ z),
+        zmp_min_margin=float(np.min(np.array(h) + margin - np.array(G) @ z)),
+        solve_time_s=time.perf_counter() - t0,
+        status="PIQP_SOLVED",
+        margin=margin,
+        com_height_m=h_com,
+        gravity=g,
+        samples_per_segment=samples,
+        continuity_residual=0.0,
+        iterations=-1,
+        primal_residual=solution.primal_residual(),
+        dual_residual=solution.dual_residual(),
+        duality_gap=solution.duality_gap(),
+    )
 
 
 def median_plan_s(planner: CrawlPlanner, state, goal) -> tuple[float, object]:
@@ -116,7 +121,7 @@ def main() -> None:
             states += [(c.start, result.goal) for c in result.cycles]
             sim_s += result.sim_time_s
             physics_s += result.physics_s
-    planner, baseline = CrawlPlanner(cfg), DenseBaselinePlanner(cfg)
+    planner, baseline = CrawlPlanner(cfg), CrawlPlanner(cfg, solve=dense_solve)
     ours, base, qps = [], [], []
     for state, goal in states:
         t_ours, plan = median_plan_s(planner, state, goal)
@@ -128,9 +133,11 @@ def main() -> None:
         qps.append(plan.certificate.solved)
     plan_ms, base_ms = 1e3 * statistics.median(ours), 1e3 * statistics.median(base)
     rtf = sim_s / physics_s
-    print(f"{len(states)} cycles from {len(PAIRS)} walks: planning {plan_ms:.2f} ms per iteration "
-          f"(dense rebuilt baseline {base_ms:.2f} ms), median QPs solved per cycle "
-          f"{statistics.median(qps):g} of 9; physics {rtf:.1f}x real time")  # fmt: skip
+    print(
+        f"{len(states)} cycles from {len(PAIRS)} walks: planning {plan_ms:.2f} ms per iteration "
+        f"(dense rebuilt baseline {base_ms:.2f} ms), median QPs solved per cycle "
+        f"{statistics.median(qps):g} of 9; physics {rtf:.1f}x real time"
+    )
     print(
         json.dumps(
             {

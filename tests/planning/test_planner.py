@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from paperrepro.config import Config, compose
-from paperrepro.planning import com_qp
+from paperrepro.planning import com_checks, com_qp
+from paperrepro.planning.com_solve import solve_com
 from paperrepro.planning.planner import CrawlPlanner, PlanningError
 from paperrepro.planning.zmp import support_polygon
 from paperrepro.robot import kinematics as K
@@ -56,7 +59,7 @@ def test_planned_zmp_holds_between_samples(planner: CrawlPlanner) -> None:
         feet[leg] = plan.feet[-1, leg]
     dense = 10 * planner.cfg.planner.qp.zmp_samples_per_segment
     margin = planner.cfg.planner.qp.zmp_margin
-    assert com_qp.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-6
+    assert com_checks.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-6
 
 
 @pytest.mark.parametrize("goal", [(0.0, -0.25), (0.8, 0.3), (-0.4, 0.9), (0.05, 0.13)])
@@ -75,6 +78,30 @@ def test_plans_are_deterministic(planner: CrawlPlanner) -> None:
     a = planner.plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
     b = CrawlPlanner(planner.cfg).plan_cycle(*at_rest(planner), np.array([0.3, 0.3]))
     np.testing.assert_array_equal(a.joint_targets, b.joint_targets)
+
+
+def test_the_planner_solves_each_candidate_with_the_function_it_is_given(planner) -> None:
+    problems = []
+
+    def recording(qp: com_qp.ComQp) -> com_qp.ComSolution:
+        problems.append(qp)
+        return solve_com(qp)
+
+    state, goal = at_rest(planner, (0.01, 0.0)), np.array([0.6, -0.2])
+    plan = CrawlPlanner(planner.cfg, solve=recording).plan_cycle(*state, goal)
+    np.testing.assert_array_equal(
+        plan.joint_targets, planner.plan_cycle(*state, goal).joint_targets
+    )
+    assert len(problems) == plan.certificate.solved + plan.certificate.infeasible
+    assert {qp.structure.durations[0] for qp in problems} <= {
+        s.durations[0] for s in planner.structures.values()
+    }
+    assert problems[0].labels[0].startswith("iteration 1 shift (leg ")
+    # A solve function that demands a margin no polygon leaves: no cycle, and the reason is
+    # the diagnosis of the real solve.
+    strict = CrawlPlanner(planner.cfg, solve=lambda qp: solve_com(replace(qp, margin=0.2)))
+    with pytest.raises(PlanningError, match=r"ZMP support polygon.*margin 0\.2 m"):
+        strict.plan_cycle(*state, goal)
 
 
 def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:

@@ -7,7 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from paperrepro.planning.zmp import DegeneratePolygonError, signed_margin, support_polygon, zmp
+from paperrepro.planning.zmp import (
+    DegeneratePolygonError,
+    signed_margin,
+    support_polygon,
+    zmp,
+    zmp_at_height,
+)
 
 G = 9.81
 
@@ -28,6 +34,30 @@ def test_zmp_shifts_against_acceleration() -> None:
     )
     with pytest.raises(ValueError, match="leave the ground"):
         zmp(position, np.array([[0.0, 0.0, -2 * G]]), G)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.floats(0.05, 0.5),
+    st.lists(st.floats(-5.0, 5.0), min_size=4, max_size=4),
+)
+def test_constant_height_zmp_is_equation_10_without_vertical_acceleration(h, xa) -> None:
+    position = np.array([xa[0], xa[1], h])
+    acceleration = np.array([xa[2], xa[3], 0.0])
+    # The same floating-point operations, so equal bit for bit, not just close.
+    assert np.array_equal(
+        zmp_at_height(position[:2], acceleration[:2], h, G), zmp(position, acceleration, G)
+    )
+    np.testing.assert_allclose(
+        zmp_at_height(position[:2], acceleration[:2], h, G), position[:2] - h / G * acceleration[:2]
+    )
+
+
+def test_constant_height_zmp_broadcasts_over_samples() -> None:
+    xy = np.array([[0.1, 0.2], [0.3, -0.1], [0.0, 0.0]])
+    acc = np.array([[1.0, 0.0], [0.0, -G], [0.5, 0.5]])
+    expected = np.array([[0.1 - 0.15 / G, 0.2], [0.3, -0.1 + 0.15], [-0.075 / G, -0.075 / G]])
+    np.testing.assert_allclose(zmp_at_height(xy, acc, 0.15, G), expected, rtol=1e-14)
 
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])

@@ -4,7 +4,9 @@ Algorithm 1 of the paper, per cycle: footsteps are predefined from the pose S an
 (:mod:`paperrepro.planning.gait`), the COM trajectory is optimised (the footstep MIQP of
 :mod:`paperrepro.planning.miqp` over quintic-spline QPs with ZMP constraints,
 :mod:`paperrepro.planning.com_qp`), and IK turns it into joint targets, 60 samples per
-iteration and four iterations per cycle.
+iteration and four iterations per cycle. Each candidate's QP is a
+:class:`~paperrepro.planning.com_qp.ComQp` handed to the planner's solve function
+(:func:`paperrepro.planning.com_solve.solve_com` unless another is given).
 
 The cycle's COM spline has two segments per iteration: the four-leg shift (support
 quadrilateral) and the swing (support triangle of the three other feet). It starts from the
@@ -26,18 +28,24 @@ is solved and the acceleration cost is non-negative, so it is the lower bound th
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from paperrepro.config import Config, WalkSetup
-from paperrepro.planning import com_qp, gait, miqp
+from paperrepro.planning import com_qp, com_solve, com_structure, gait, miqp
 from paperrepro.planning.quintic import evaluate
-from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon
+from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon, zmp_at_height
 from paperrepro.robot import kinematics
 from paperrepro.robot.model import N_LEGS, RobotModel
 
 ITERATIONS_PER_CYCLE = N_LEGS
+
+#: A COM QP solve function: one candidate's problem to its solution; raises
+#: :class:`~paperrepro.planning.com_qp.ComQpInfeasible` or
+#: :class:`~paperrepro.planning.com_qp.ComQpSolverError` when there is none.
+SolveCom = Callable[[com_qp.ComQp], com_qp.ComSolution]
 
 
 class PlanningError(RuntimeError):
@@ -78,9 +86,13 @@ class CyclePlan:
 
 
 class CrawlPlanner:
-    """Plans cycles for one configuration; what does not change between cycles is built once."""
+    """Plans cycles for one configuration; what does not change between cycles is built once.
 
-    def __init__(self, cfg: Config | WalkSetup):
+    ``solve`` solves one candidate's COM QP (default
+    :func:`~paperrepro.planning.com_solve.solve_com`, PIQP on the cached sparse structure).
+    """
+
+    def __init__(self, cfg: Config | WalkSetup, *, solve: SolveCom = com_solve.solve_com):
         self.cfg = cfg
         self.model = RobotModel.from_config(cfg.robot)
         self.stance = gait.nominal_stance(cfg, self.model)
@@ -92,7 +104,7 @@ class CrawlPlanner:
         com = kinematics.centre_of_mass(self.model, self.stance.angles, nominal)
         self.com_height = float(com[2])  # the legs hang below the hips
         self.structures = {
-            shift: com_qp.com_qp_structure(
+            shift: com_structure.com_qp_structure(
                 self._durations(shift),
                 cfg.planner.qp.zmp_samples_per_segment,
                 com_height_m=self.com_height,
@@ -100,6 +112,7 @@ class CrawlPlanner:
             )
             for shift in cfg.planner.miqp.shift_samples
         }
+        self.solve = solve
 
     def _durations(self, shift: int) -> tuple[float, ...]:
         return (shift * self.dt, (self.per_step - shift) * self.dt) * ITERATIONS_PER_CYCLE
@@ -171,7 +184,8 @@ class CrawlPlanner:
                 raise miqp.Infeasible(f"{what}: {exc}") from None
             t = time.perf_counter()
             try:
-                solution = self.solve_qp(c.shift, halfplanes, start, end, margin, labels)
+                qp = com_qp.ComQp(self.structures[c.shift], halfplanes, start, end, margin, labels)
+                solution = self.solve(qp)
             except com_qp.ComQpInfeasible as exc:
                 raise miqp.Infeasible(f"{what}: {exc}") from None
             except com_qp.ComQpSolverError as exc:  # numerical failure: not a solution either
@@ -211,10 +225,6 @@ class CrawlPlanner:
             ik_s=done - t_ik,
         )
 
-    def solve_qp(self, shift, halfplanes, start, end, margin, labels) -> com_qp.ComSolution:
-        """One candidate's COM QP on the prebuilt structure of its timing."""
-        return com_qp.solve_com(self.structures[shift], halfplanes, start, end, margin, labels)
-
     def _body_for_com(self, com: np.ndarray, feet: np.ndarray, rounds: int = 3):
         """Level body poses ``(n, 6)`` and joint angles ``(n, 12)`` whose COM is ``com[:, :2]``.
 
@@ -238,7 +248,7 @@ class CrawlPlanner:
         acc = evaluate(solution.coeffs, solution.durations, t, 2)
         h = self.com_height
         com = np.column_stack([xy, np.full(self.samples, h)])
-        zmp = xy - (h / self.cfg.sim.gravity) * acc
+        zmp = zmp_at_height(xy, acc, h, self.cfg.sim.gravity)
         feet_traj = np.broadcast_to(feet, (self.samples, N_LEGS, 3)).copy()
         stance = np.ones((self.samples, N_LEGS), dtype=bool)
         swing = self.per_step - c.shift

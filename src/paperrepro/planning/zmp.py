@@ -4,6 +4,10 @@ A support polygon is the convex hull of the stance feet's ground points. Its edg
 as half-planes ``p x + q y + r <= 0`` (inside), normalised so that ``(p, q)`` is the unit
 outward normal: ``-(p x + q y + r)`` is then the distance of (x, y) to the edge's line,
 positive inside. This is the inequality form of the paper's Table 3.
+
+:func:`zmp_at_height` is Eq. 10 at a constant COM height (zdd = 0), the form the planner
+uses everywhere: in the COM QP's constraint rows, its diagnosis and post-hoc checks, and the
+planned trajectories.
 """
 
 from __future__ import annotations
@@ -19,6 +23,19 @@ _DEGENERATE = 1e-6
 
 class DegeneratePolygonError(ValueError):
     """Stance feet that span no area (collinear or coincident)."""
+
+
+def zmp_at_height(
+    position: np.ndarray, acceleration: np.ndarray, height_m: float, gravity: float
+) -> np.ndarray:
+    """ZMP of Eq. 10 at constant COM height (zdd = 0): ``position - (h / g) acceleration``.
+
+    ``position`` (m) and ``acceleration`` (m/s^2) broadcast together, e.g. ``(..., 2)``
+    horizontal COM states, or the rows of a polynomial basis (then the result maps
+    coefficients to the ZMP coordinate); ``height_m`` is h (m) and ``gravity`` g (m/s^2),
+    scalars or arrays broadcasting with them. Returns the ZMP (m) in the broadcast shape.
+    """
+    return position - (height_m / gravity) * acceleration
 
 
 def zmp(position: np.ndarray, acceleration: np.ndarray, gravity: float = 9.81) -> np.ndarray:
@@ -39,8 +56,10 @@ def zmp(position: np.ndarray, acceleration: np.ndarray, gravity: float = 9.81) -
             f"vertical acceleration + g = {float(np.min(vertical)):.4g} m/s^2: expected > 0 "
             "(the body would leave the ground)"
         )
-    scale = (position[..., 2] / vertical)[..., None]
-    return position[..., :2] - scale * acceleration[..., :2]
+    # The COM height over the vertical acceleration plus g plays the constant-height ratio.
+    return zmp_at_height(
+        position[..., :2], acceleration[..., :2], position[..., 2, None], vertical[..., None]
+    )
 
 
 @dataclass(frozen=True, eq=False)
