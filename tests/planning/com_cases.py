@@ -23,6 +23,8 @@ SWING = 2.0 / 3.0  # s, three-leg swing
 HALF = 0.15  # m, half side of the foot square
 STRIDE = 0.1  # m, foot advance per swing
 REST = np.zeros((2, 3))
+#: End state of the eight-segment crawl case: at rest at (0.08, -0.04) m.
+CRAWL_END = np.array([[0.08, 0.0, 0.0], [-0.04, 0.0, 0.0]])
 SWING_ORDER = ("HR", "FR", "HL", "FL")
 
 

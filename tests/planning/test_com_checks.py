@@ -7,19 +7,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from com_cases import H_COM, MARGIN, REST, G, crawl, solve, state
+from com_cases import H_COM, MARGIN, REST, G, crawl, solve
 
 from paperrepro.planning.com_checks import continuity_residuals, max_zmp_violation, zmp_positions
 from paperrepro.planning.com_structure import com_qp_structure, default_samples_per_segment
 from paperrepro.planning.quintic import evaluate
-
-
-@pytest.fixture(scope="module")
-def crawl_solution():
-    polygons, durations, labels = crawl(4)
-    end = state(0.08, -0.04)
-    structure = com_qp_structure(durations, None, com_height_m=H_COM, gravity=G)
-    return structure, polygons, solve(structure, polygons, REST, end, MARGIN, labels)
 
 
 def test_zmp_holds_at_ten_times_the_solve_density(crawl_solution):

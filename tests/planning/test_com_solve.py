@@ -7,6 +7,7 @@ import numpy as np
 import piqp
 import pytest
 from com_cases import (
+    CRAWL_END,
     H_COM,
     MARGIN,
     REST,
@@ -169,14 +170,6 @@ def test_active_zmp_constraint_matches_independent_slsqp_solve():
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
 
 
-@pytest.fixture(scope="module")
-def crawl_solution():
-    polygons, durations, labels = crawl(4)
-    end = state(0.08, -0.04)
-    structure = com_qp_structure(durations, None, com_height_m=H_COM, gravity=G)
-    return structure, polygons, solve(structure, polygons, REST, end, MARGIN, labels)
-
-
 def test_eight_segment_solve_is_c2_continuous_at_every_knot(crawl_solution):
     structure, _, solution = crawl_solution
     assert solution.coeffs.shape == (8, 2, 6)
@@ -200,12 +193,12 @@ def test_eight_segment_solve_meets_start_and_end_states(crawl_solution):
             evaluate(solution.coeffs, solution.durations, 0.0, d)[0], 0.0, atol=1e-9
         )
     end = evaluate(solution.coeffs, solution.durations, np.array([total]))[0]
-    np.testing.assert_allclose(end, [0.08, -0.04], atol=1e-9)
+    np.testing.assert_allclose(end, CRAWL_END[:, 0], atol=1e-9)
 
 
 def test_solution_carries_qpsolvers_checks_of_optimality(crawl_solution):
     structure, polygons, solution = crawl_solution
-    qp = ComQp(structure, polygons, REST, state(0.08, -0.04), MARGIN)
+    qp = ComQp(structure, polygons, REST, CRAWL_END, MARGIN)
     z = solution.coeffs.transpose(1, 0, 2).ravel()
     A, b = qp.equalities()
     G_, h = qp.zmp_inequalities()
