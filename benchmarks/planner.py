@@ -96,8 +96,6 @@ def dense_solve(qp: ComQp) -> ComSolution:
         continuity_residual=0.0,
         iterations=-1,
         primal_residual=solution.primal_residual(),
-        dual_residual=solution.dual_residual(),
-        duality_gap=solution.duality_gap(),
     )
 
 

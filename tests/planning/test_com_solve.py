@@ -196,7 +196,7 @@ def test_eight_segment_solve_meets_start_and_end_states(crawl_solution):
     np.testing.assert_allclose(end, CRAWL_END[:, 0], atol=1e-9)
 
 
-def test_solution_carries_qpsolvers_checks_of_optimality(crawl_solution):
+def test_solution_passes_qpsolvers_checks_of_feasibility_and_optimality(crawl_solution):
     structure, polygons, solution = crawl_solution
     qp = ComQp(structure, polygons, REST, CRAWL_END, MARGIN)
     z = solution.coeffs.transpose(1, 0, 2).ravel()
@@ -205,10 +205,12 @@ def test_solution_carries_qpsolvers_checks_of_optimality(crawl_solution):
     by_hand = max(0.0, np.max(np.abs(A @ z - b)), np.max(G_ @ z - h))
     assert solution.primal_residual == pytest.approx(by_hand, rel=1e-9, abs=1e-300)
     assert solution.primal_residual <= PRIMAL_RESIDUAL_MAX
-    # Stated tolerances (measured: about 4e-11 and 1e-11): KKT stationarity to 1e-8 in cost
-    # units per coefficient, duality gap to 1e-9 m^2/s^3.
-    assert solution.dual_residual <= 1e-8
-    assert solution.duality_gap <= 1e-9
+    # The same solve's multipliers. Stated tolerances (measured: about 4e-11 and 1e-11): KKT
+    # stationarity to 1e-8 in cost units per coefficient, duality gap to 1e-9 m^2/s^3.
+    run = run_piqp(qp.problem(), PIQP_SETTINGS)
+    np.testing.assert_array_equal(run.x, z)
+    assert run.solution.dual_residual() <= 1e-8
+    assert run.solution.duality_gap() <= 1e-9
 
 
 def test_a_failed_solve_is_not_taken_for_a_solution():

@@ -133,9 +133,9 @@ class ComSolution:
         the interior knots.
     iterations:
         PIQP iteration count.
-    primal_residual, dual_residual, duality_gap:
-        qpsolvers' optimality checks of the solution (:meth:`qpsolvers.Solution.primal_residual`
-        and the others; unscaled, in the units of the rows and of the cost).
+    primal_residual:
+        qpsolvers' :meth:`~qpsolvers.Solution.primal_residual` of the solution: the largest
+        equality mismatch or ZMP row excess, in the rows' units (m, m/s, m/s^2).
     """
 
     coeffs: np.ndarray
@@ -151,8 +151,6 @@ class ComSolution:
     continuity_residual: float
     iterations: int
     primal_residual: float
-    dual_residual: float
-    duality_gap: float
 
 
 def check_halfplanes(halfplanes: Sequence[np.ndarray], n_seg: int) -> tuple[np.ndarray, ...]:

@@ -3,9 +3,11 @@
 :func:`solve_com` takes a :class:`~paperrepro.planning.com_qp.ComQp` and returns a
 :class:`~paperrepro.planning.com_qp.ComSolution`; any function of that shape can replace it
 (``CrawlPlanner(cfg, solve=...)``, e.g. the dense baseline of ``benchmarks/planner.py``).
-PIQP's verdict is checked (qpsolvers returns an ``x`` on failure too), and the solution with
-qpsolvers' own :class:`qpsolvers.Solution` checks (primal residual, dual residual, duality
-gap). A failure is diagnosed (:mod:`paperrepro.planning.com_diagnosis`).
+PIQP's verdict is checked (qpsolvers returns an ``x`` on failure too), and the solution's
+feasibility with qpsolvers' own :meth:`qpsolvers.Solution.primal_residual`; its optimality
+(``dual_residual()``, ``duality_gap()``) is left to the tests, as it costs about 2% of a QP
+solve and PIQP's own stopping rule already bounds it. A failure is diagnosed
+(:mod:`paperrepro.planning.com_diagnosis`).
 """
 
 from __future__ import annotations
@@ -74,6 +76,4 @@ def solve_com(qp: ComQp) -> ComSolution:
         continuity_residual=float(np.max(np.abs(cont))) if cont.size else 0.0,
         iterations=run.iterations,
         primal_residual=float(primal),
-        dual_residual=float(run.solution.dual_residual()),
-        duality_gap=float(run.solution.duality_gap()),
     )
