@@ -13,8 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from paperrepro.planning.com_qp import ComSolution, check_halfplanes
-from paperrepro.planning.quintic import N_COEFFS, basis
-from paperrepro.planning.zmp import zmp_at_height
+from paperrepro.planning.com_structure import zmp_sample_rows
+from paperrepro.planning.quintic import basis
 
 __all__ = ["continuity_residuals", "max_zmp_violation", "zmp_positions"]
 
@@ -37,12 +37,9 @@ def zmp_positions(solution: ComSolution, density: int) -> tuple[np.ndarray, np.n
     """
     if isinstance(density, bool) or not isinstance(density, (int, np.integer)) or density < 2:
         raise ValueError(f"density must be an integer >= 2 (samples per segment), got {density!r}")
-    T = np.asarray(solution.durations, dtype=float)
-    n = T.size
-    t = T[:, None] * np.linspace(0.0, 1.0, int(density))[None, :]
-    flat = t.ravel()
-    Z = zmp_at_height(basis(flat, 0), basis(flat, 2), solution.com_height_m, solution.gravity)
-    Z = Z.reshape(n, int(density), N_COEFFS)
+    t, Z = zmp_sample_rows(
+        solution.durations, int(density), solution.com_height_m, solution.gravity
+    )
     return t, np.einsum("ksj,kaj->ksa", Z, solution.coeffs)
 
 

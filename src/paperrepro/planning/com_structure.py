@@ -235,6 +235,22 @@ def _state_rows(n_seg: int, segment: int, rows3: np.ndarray) -> sp.csc_matrix:
     return (block @ select).tocsc()
 
 
+def zmp_sample_rows(
+    durations: np.ndarray, samples: int, com_height_m: float, gravity: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """ZMP rows at ``samples`` evenly spaced local times per segment, both ends included.
+
+    Returns the ``(n, S)`` local times (s) and the ``(n, S, 6)`` rows mapping one axis'
+    segment coefficients to the ZMP coordinate (m), Eq. 10 at constant height:
+    ``basis(t, 0) - (h/g) basis(t, 2)``.
+    """
+    T = np.asarray(durations, dtype=float)
+    times = T[:, None] * np.linspace(0.0, 1.0, samples)[None, :]
+    flat = times.ravel()
+    rows = zmp_at_height(basis(flat, 0), basis(flat, 2), com_height_m, gravity)
+    return times, rows.reshape(T.size, samples, N_COEFFS)
+
+
 @functools.lru_cache(maxsize=256)
 def _build_structure(
     durations: tuple[float, ...], samples: int, com_height_m: float, gravity: float
@@ -257,13 +273,7 @@ def _build_structure(
     ]
     A_cont = sp.vstack(knots, format="csc") if knots else sp.csc_matrix((0, nv))
 
-    # ZMP sampling rows.
-    unit = np.linspace(0.0, 1.0, samples)
-    sample_times = T[:, None] * unit[None, :]  # (n, S)
-    flat = sample_times.ravel()
-    zmp_rows = zmp_at_height(basis(flat, 0), basis(flat, 2), com_height_m, gravity).reshape(
-        n, samples, N_COEFFS
-    )
+    sample_times, zmp_rows = zmp_sample_rows(T, samples, com_height_m, gravity)
 
     return ComQpStructure(
         durations=durations,
