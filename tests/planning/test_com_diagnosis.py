@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from com_cases import H_COM, HALF, MARGIN, REST, SHIFT, SWING, G, crawl, halfplanes, solve, state
 
@@ -90,3 +91,15 @@ def test_polygon_smaller_than_the_margin_names_the_zmp_family():
         solve(structure, [polygons[0], tiny], REST, None, MARGIN, labels)
     assert_one_line(info.value, "iteration 0 swing", FAMILY_ZMP)
     assert "empty" in str(info.value)
+
+
+def test_terminal_velocity_out_of_reach_with_a_free_end_position_names_the_terminal_state():
+    # No fixed terminal ZMP to check analytically: only the variant without the terminal
+    # rows (feasible) tells the terminal state apart from the ZMP rows.
+    polygons, durations, labels = crawl(4)
+    structure = com_qp_structure(durations, None, com_height_m=H_COM, gravity=G)
+    end = np.array([[np.nan, 5.0, 0.0], [np.nan, 0.0, 0.0]])
+    with pytest.raises(ComQpInfeasible) as info:
+        solve(structure, polygons, REST, end, MARGIN, labels)
+    assert_one_line(info.value, "iteration 3 swing", FAMILY_TERMINAL)
+    assert "feasible without the terminal state" in str(info.value)
