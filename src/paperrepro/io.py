@@ -1,12 +1,15 @@
-"""File output at the edges of the pipeline: every write is atomic (temporary name, then rename)."""
+"""Output at the edges of the pipeline: every file write is atomic (temporary name, then
+rename); log records go to stderr as bare lines (:func:`log_to_stderr`)."""
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import sys
 import tempfile
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
@@ -66,3 +69,47 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_write(path, "w") as handle:
         handle.write(text)
+
+
+class _StderrLines(logging.StreamHandler):
+    """Each record's message as one line on the current ``sys.stderr``.
+
+    The stream is looked up at every record, not when the handler is made, so a workflow
+    script that points ``sys.stderr`` at its rule's log file gets the lines there.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.setFormatter(logging.Formatter("%(message)s"))
+        self.quiet: tuple[str, ...] = ()
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass  # always the current sys.stderr
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno < logging.WARNING and any(
+            record.name == q or record.name.startswith(q + ".") for q in self.quiet
+        ):
+            return False
+        return super().filter(record)
+
+
+def log_to_stderr(quiet: Iterable[str] = ()) -> None:
+    """Show the package's INFO records (progress) and everyone's warnings on stderr, one line
+    each, message only; below WARNING, the loggers named in ``quiet`` and their children are
+    left out (e.g. ``paperrepro.sim.walker``'s per-cycle lines when many walks run).
+
+    Idempotent: a second call re-sets ``quiet`` on the same handler instead of adding one.
+    """
+    root = logging.getLogger()
+    handler = next((h for h in root.handlers if isinstance(h, _StderrLines)), None)
+    if handler is None:
+        handler = _StderrLines()
+        root.addHandler(handler)
+    handler.quiet = tuple(quiet)
+    logging.getLogger("paperrepro").setLevel(logging.INFO)

@@ -9,4 +9,4 @@ import sys
 from paperrepro.apps.walk import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(prog="paperrepro.walk"))

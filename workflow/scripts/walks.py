@@ -14,6 +14,9 @@ configure(snakemake.params.backend, snakemake.threads)  # before anything import
 
 from paperrepro.config import EvalSetup, build  # noqa: E402
 from paperrepro.experiments.evaluation import run_walks  # noqa: E402
+from paperrepro.io import log_to_stderr  # noqa: E402
+
+log_to_stderr(quiet=("paperrepro.sim.walker",))  # one line per walk, not per cycle
 
 summaries = run_walks(
     build(EvalSetup, snakemake.params.setup),
@@ -23,7 +26,6 @@ summaries = run_walks(
     snakemake.output.walks,
     models_dir=snakemake.params.get("models"),
     epochs=snakemake.params.epochs,
-    log=lambda line: print(line, file=sys.stderr, flush=True),
 )
 reached = sum(s["status"] == "reached" for s in summaries)
 print(f"{reached}/{len(summaries)} walks reached the goal", file=sys.stderr)

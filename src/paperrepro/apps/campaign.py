@@ -1,15 +1,18 @@
 """Many seeded walks: random start/goal pairs, walked in parallel worlds, summarised.
 
-``python -m paperrepro.apps.campaign pairs=100 seed=123 [processes=2] [min_cm=20] [max_cm=100]
+``paperrepro campaign pairs=100 seed=123 [processes=2] [min_distance=0.2] [max_distance=1.0]
 [KEY=VALUE ...]`` walks ``pairs`` seeded start/goal pairs (:mod:`paperrepro.experiments.pairs`:
-start in [-1, 1]^2 m, any direction, min_cm to max_cm apart) with the conventional method,
-prints one line per walk to stderr, and as the last stdout line one JSON object: statuses,
-success count, centre-of-pressure check, D, tilt and planning time.
+start in [-1, 1]^2 m, any direction, min_distance to max_distance m apart) with the
+conventional method, logs one line per walk to stderr, and prints as the last stdout line one
+JSON object: the options, statuses, success count, centre-of-pressure check, D, tilt and
+planning time. Every other argument is a Hydra override of the experiment's config.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import logging
 import sys
 import tempfile
 from collections import Counter
@@ -18,10 +21,40 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from pydantic import Field, model_validator
+from pydantic.dataclasses import dataclass
 
+from paperrepro.apps.options import help_asked, parse, refuse, usage
 from paperrepro.apps.walk import WalkOptions, walk_once
-from paperrepro.config import ConfigError, compose
+from paperrepro.config import SCHEMA, ConfigError, Integer, Number, Seed, compose
 from paperrepro.experiments.pairs import random_pairs
+from paperrepro.io import log_to_stderr
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, config=SCHEMA)
+class CampaignOptions:
+    """This command's own options, checked like the config (one-line errors)."""
+
+    pairs: Integer = Field(default=100, ge=1, le=100000, description="start/goal pairs to walk")
+    seed: Seed = Field(default=123, description="seed of the pair stream")
+    processes: Integer = Field(default=2, ge=1, le=256, description="worlds walking at once")
+    min_distance: Number = Field(
+        default=0.2, ge=0.0, le=10.0, description="smallest start-goal distance (m)"
+    )
+    max_distance: Number = Field(
+        default=1.0, ge=0.0, le=10.0, description="largest start-goal distance (m)"
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self) -> CampaignOptions:
+        if self.min_distance > self.max_distance:
+            raise ConfigError(  # build() unwraps it from pydantic's error
+                f"min_distance={self.min_distance}: expected at most "
+                f"max_distance={self.max_distance}"
+            )
+        return self
 
 
 def _walk_pair(args: tuple[list[str], list[float], list[float]]) -> dict:
@@ -67,38 +100,33 @@ def summarise(walks: list[dict]) -> dict:
     }
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "paperrepro campaign") -> int:
+    """``paperrepro campaign``; ``prog`` names the command in its error line."""
     args = list(sys.argv[1:] if argv is None else argv)
-    own = {"pairs": 100, "seed": 123, "processes": 2, "min_cm": 20, "max_cm": 100}
-    overrides = []
-    for arg in args:
-        key, _, value = arg.partition("=")
-        if key in own:
-            try:
-                own[key] = int(value)
-            except ValueError:
-                print(f"campaign: {arg}: expected {key}=<integer>", file=sys.stderr)
-                return 2
-        else:
-            overrides.append(arg)
+    if help_asked(args):
+        print(usage(__doc__, CampaignOptions))
+        return 0
+    # One line per walk, not per cycle: the walker's lines stay out (in the workers too).
+    log_to_stderr(quiet=("paperrepro.sim.walker",))
     try:
-        compose(overrides)  # fail here, once, rather than in every worker
+        # Composed here, once, so a bad override fails before any worker starts.
+        options, _, overrides = parse(args, CampaignOptions, lambda cfg: {})
     except ConfigError as exc:
-        print(f"campaign: config error: {exc}", file=sys.stderr)
-        return 2
-    pairs = random_pairs(own["pairs"], own["seed"], own["min_cm"] / 100, own["max_cm"] / 100)
-    walks = run_pairs(overrides, pairs, own["processes"])
+        return refuse(prog, exc)
+    pairs = random_pairs(options.pairs, options.seed, options.min_distance, options.max_distance)
+    walks = run_pairs(overrides, pairs, options.processes)
     for k, w in enumerate(walks):
-        print(
-            f"{k:3d} {w['status']:10s} {w['start']} -> {w['goal']}: D {w['D_m']:.3f} m, "
-            f"{w['cycles']} cycles, CoP inside {w['cop_inside_fraction']}"
-            + ("" if w["status"] == "reached" else f" ({w['reason']})"),
-            file=sys.stderr,
+        why = "" if w["status"] == "reached" else f" ({w['reason']})"
+        log.info(
+            "%3d %-10s %s -> %s: D %.3f m, %s cycles, CoP inside %s%s",
+            k,
+            w["status"],
+            w["start"],
+            w["goal"],
+            w["D_m"],
+            w["cycles"],
+            w["cop_inside_fraction"],
+            why,
         )
-    summary = {**own, **summarise(walks)}
-    print(json.dumps(summary))
+    print(json.dumps({**dataclasses.asdict(options), **summarise(walks)}))
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,22 +1,26 @@
-"""``paperrepro``: run the workflow with Hydra overrides given natively.
+"""``paperrepro COMMAND ...``: the package's one command line.
 
-    paperrepro [profile=NAME] [KEY=VALUE ...] [-- SNAKEMAKE_ARGS ...]
+    paperrepro run [profile=NAME] [KEY=VALUE ...] [-- SNAKEMAKE_ARGS ...]   the workflow
+    paperrepro walk method=cm|pm start=[x,y] goal=[x,y] [KEY=VALUE ...]     one walk
+    paperrepro campaign pairs=N seed=S [KEY=VALUE ...]                      many seeded walks
 
-checks the overrides first (a bad one stops here with one line), then runs
-``snakemake --config profile=NAME overrides="KEY=VALUE ..."`` from the repository, with
-``-c2 all`` unless Snakemake arguments follow ``--``.
+Every argument is ``KEY=VALUE``: a command's own option or a Hydra override of the config, in
+the config's units (m, s, rad). ``paperrepro COMMAND -h`` lists a command's options. Progress
+goes to stderr; bad input stops with one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
-import shlex
-import shutil
-import subprocess
 import sys
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Callable, Sequence
 
-from paperrepro.config import ConfigError, compose, default_config_dir
+from paperrepro.apps import campaign, run, walk
+
+COMMANDS: dict[str, Callable[..., int]] = {
+    "run": run.main,
+    "walk": walk.main,
+    "campaign": campaign.main,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -24,27 +28,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args and args[0] in ("-h", "--help"):
         print(__doc__.strip())
         return 0
-    split = args.index("--") if "--" in args else len(args)
-    overrides, snakemake_args = args[:split], args[split + 1 :] or ["-c2", "all"]
-    profile = None
-    rest = []
-    for item in overrides:
-        if item.startswith("profile="):
-            profile = item.removeprefix("profile=")
-        else:
-            rest.append(item)
-    try:
-        cfg = compose(rest, profile=profile)
-    except ConfigError as exc:
-        print(f"paperrepro: config error: {exc}", file=sys.stderr)
+    if not args or args[0] not in COMMANDS:
+        got = f"command '{args[0]}'" if args else "no command"
+        print(
+            f"paperrepro: {got}: expected one of {', '.join(COMMANDS)} "
+            "(paperrepro COMMAND -h for its options)",
+            file=sys.stderr,
+        )
         return 2
-    repo = default_config_dir().parent
-    snakemake = shutil.which("snakemake", path=str(Path(sys.executable).parent))
-    command = [snakemake or "snakemake", *snakemake_args, "--config", f"profile={cfg.profile}"]
-    if rest:
-        command.append("overrides=" + " ".join(shlex.quote(o) for o in rest))
-    print("paperrepro: " + shlex.join(command), file=sys.stderr)
-    return subprocess.call(command, cwd=repo)
+    name, rest = args[0], args[1:]
+    return COMMANDS[name](rest, prog=f"paperrepro {name}")
 
 
 if __name__ == "__main__":

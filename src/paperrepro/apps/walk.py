@@ -1,7 +1,8 @@
-"""Walk once: ``python -m paperrepro.walk method=cm|pm start=[0,0] goal=[0,-0.25] [KEY=VALUE ...]``.
+"""Walk once: ``paperrepro walk method=cm|pm start=[0,0] goal=[0,-0.25] [KEY=VALUE ...]``
+(also ``python -m paperrepro.walk ...``).
 
 This command's own options: ``method`` (``cm``, the planner online; ``pm``, the joint models),
-``start`` and ``goal`` (default ``eval.start`` and ``eval.goal``), ``gui``, and for PM
+``start`` and ``goal`` (m; default ``eval.start`` and ``eval.goal``), ``gui``, and for PM
 ``epochs`` (the milestone, default the nearest of ``train.epochs`` to ``eval.epochs``) and
 ``models`` (default ``results/{exp}/models``; the fold is ``eval.fold_rule`` and
 ``eval.fold``); ``trial=t`` applies evaluation trial t's seeded perturbation (default: none).
@@ -12,6 +13,7 @@ one line per cycle; the last stdout line is one JSON object with the walk's figu
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -22,6 +24,7 @@ import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
+from paperrepro.apps.options import help_asked, parse, refuse, usage
 from paperrepro.config import (
     SCHEMA,
     Config,
@@ -29,18 +32,18 @@ from paperrepro.config import (
     Coordinate,
     Flag,
     Integer,
-    build,
-    compose,
     eval_setup,
     nearest_milestone,
-    override_value,
 )
 from paperrepro.experiments.evaluation import make_policy, perturbation, perturbed_walk
+from paperrepro.io import log_to_stderr
 from paperrepro.learning.backend import configure
 from paperrepro.learning.joint_models import ModelFileError
 from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkResult
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -56,24 +59,8 @@ class WalkOptions:
     models: str = Field(default="", description="PM: the models directory")
 
 
-OPTION_KEYS = tuple(WalkOptions.__dataclass_fields__)
-
-
-def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
-    """Split the command line into this command's options and config overrides."""
-    own: dict = {}
-    overrides = []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if sep and key in OPTION_KEYS:
-            # Hydra's grammar, as for the overrides: [1e-1,0] is two numbers; a path is text.
-            own[key] = value if key == "models" else override_value(arg)
-        elif not sep:
-            raise ConfigError(f"argument '{arg}': expected KEY=VALUE")
-        else:
-            overrides.append(arg)
-    cfg = compose(overrides)
-    values = {
+def _defaults(cfg: Config) -> dict:
+    return {
         "method": "cm",
         "start": list(cfg.eval.start),
         "goal": list(cfg.eval.goal),
@@ -82,8 +69,11 @@ def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
         "models": f"results/{cfg.exp}/models",
         "trial": 0,
     }
-    values.update(own)
-    options = build(WalkOptions, values)
+
+
+def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
+    """Split the command line into this command's options and config overrides."""
+    options, cfg, _ = parse(argv, WalkOptions, _defaults)
     if options.method == "pm" and options.epochs not in cfg.train.epochs:
         raise ConfigError(
             f"epochs={options.epochs}: expected a milestone of train.epochs "
@@ -92,8 +82,9 @@ def parse_args(argv: Sequence[str]) -> tuple[WalkOptions, Config]:
     return options, cfg
 
 
-def walk_once(options: WalkOptions, cfg: Config, workdir: Path, progress=None) -> WalkResult:
-    """One walk of ``options.method`` in a fresh world built from ``cfg``."""
+def walk_once(options: WalkOptions, cfg: Config, workdir: Path) -> WalkResult:
+    """One walk of ``options.method`` in a fresh world built from ``cfg`` (its URDF written
+    into ``workdir``); each cycle logs a progress line."""
     urdf = workdir / "robot.urdf"
     write_urdf(cfg.robot, urdf)
     if options.method == "pm":
@@ -102,37 +93,30 @@ def walk_once(options: WalkOptions, cfg: Config, workdir: Path, progress=None) -
     robot = Robot.from_config(setup.robot, setup.planner.gait)
     policy = make_policy(setup, robot, options.method, options.models, options.epochs)
     pert = perturbation(setup.eval, "trials", options.trial - 1) if options.trial else None
-    return perturbed_walk(
-        setup, robot, policy, urdf, np.array(options.start), np.array(options.goal), pert,
-        progress=progress, gui=options.gui,
-    )  # fmt: skip
+    start, goal = np.array(options.start), np.array(options.goal)
+    return perturbed_walk(setup, robot, policy, urdf, start, goal, pert, gui=options.gui)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "paperrepro walk") -> int:
+    """``paperrepro walk``; ``prog`` names the command in its error line."""
     args = list(sys.argv[1:] if argv is None else argv)
-    if args and args[0] in ("-h", "--help"):
-        print(__doc__.strip())
+    if help_asked(args):
+        print(usage(__doc__, WalkOptions, defaults=False))  # the config gives them
         return 0
+    log_to_stderr()
     try:
         options, cfg = parse_args(args)
     except ConfigError as exc:
-        print(f"paperrepro.walk: {exc}", file=sys.stderr)
-        return 2
-    print(
-        f"walk: method={options.method} start={list(options.start)} goal={list(options.goal)}",
-        file=sys.stderr,
+        return refuse(prog, exc)
+    log.info(
+        "walk: method=%s start=%s goal=%s", options.method, list(options.start), list(options.goal)
     )
     with tempfile.TemporaryDirectory(prefix="paperrepro-walk-") as tmp:
         try:
-            result = walk_once(options, cfg, Path(tmp), lambda line: print(line, file=sys.stderr))
+            result = walk_once(options, cfg, Path(tmp))
         except ModelFileError as exc:
-            print(f"paperrepro.walk: {exc}", file=sys.stderr)
-            return 2
-    print(f"walk: {result.status}: {result.reason}", file=sys.stderr)
+            return refuse(prog, exc)
+    log.info("walk: %s: %s", result.status, result.reason)
     meta = {"method": options.method, "epochs": options.epochs if options.method == "pm" else None}
     print(json.dumps({**meta, **result.summary()}))
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -14,12 +14,14 @@ perturbations in trial t, and trial t is the same on every machine.
 no training run used; pair i is perturbed from (``eval.seed``, 1, i).
 
 Every walk runs in a fresh world, so a walk does not depend on the ones before it.
+:func:`run_walks` logs one progress line per walk at INFO.
 """
 
 from __future__ import annotations
 
+import logging
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +36,8 @@ from paperrepro.sim.policies import ModelPolicy, PlannerPolicy
 from paperrepro.sim.records import save_walk
 from paperrepro.sim.walker import CycleCommand, Policy, WalkResult, walk
 from paperrepro.sim.world import Measurement, World
+
+log = logging.getLogger(__name__)
 
 METHODS = ("cm", "pm")
 SETS = {"trials": 0, "heldout": 1}  # the second word of a walk's perturbation seed
@@ -129,7 +133,6 @@ def perturbed_walk(
     start: np.ndarray,
     goal: np.ndarray,
     pert: Perturbation | None,
-    progress: Callable[[str], None] | None = None,
     gui: bool = False,
 ) -> WalkResult:
     """One walk in a fresh world, under ``pert`` (none: the unperturbed walk)."""
@@ -140,7 +143,7 @@ def perturbed_walk(
         policy = NoisyTargets(policy, pert.target_noise, pert.seed)
     rate = setup.planner.gait.control_rate_hz
     with World(setup.sim, robot, urdf, rate, gui=gui) as world:
-        return walk(world, policy, setup.eval, start, goal, angles, progress=progress)
+        return walk(world, policy, setup.eval, start, goal, angles)
 
 
 def run_walks(
@@ -151,7 +154,6 @@ def run_walks(
     outputs: Sequence[str | os.PathLike[str]],
     models_dir: str | os.PathLike[str] | None = None,
     epochs: int | None = None,
-    log: Callable[[str], None] = lambda line: None,
 ) -> list[dict]:
     """Walk every trial (or held-out pair) of ``walk_set``, writing walk ``k`` to ``outputs[k]``.
 
@@ -178,9 +180,15 @@ def run_walks(
                 "perturbation": pert.describe()}  # fmt: skip
         summary = save_walk(path, result, rate, meta)
         summaries.append(summary)
-        log(
-            f"{method} {walk_set} {k + 1}/{len(pairs)}: {summary['status']}, "
-            f"D {100 * summary['D_m']:.2f} cm, T {summary['T_s']:.2f} s wall, "
-            f"{summary['cycles']} cycles"
+        log.info(
+            "%s %s %d/%d: %s, D %.2f cm, T %.2f s wall, %d cycles",
+            method,
+            walk_set,
+            k + 1,
+            len(pairs),
+            summary["status"],
+            100 * summary["D_m"],
+            summary["T_s"],
+            summary["cycles"],
         )
     return summaries

@@ -5,13 +5,13 @@ the measured state and the goal to one cycle of joint targets. The walk
 stops when the base is within ``eval.stop_distance`` of the goal (``reached``), when the
 simulated time reaches ``eval.time_limit`` (``time_limit``), when the body tilts or sinks
 past the fall limits (``fell``), or when the policy cannot produce a cycle (``failed``, with
-the planner's or the IK's one-line reason).
+the planner's or the IK's one-line reason). Each cycle logs one progress line at INFO.
 """
 
 from __future__ import annotations
 
+import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -21,6 +21,8 @@ from paperrepro.config import WalkLimits
 from paperrepro.planning.planner import CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
+
+log = logging.getLogger(__name__)
 
 STATUSES = ("reached", "time_limit", "fell", "failed")
 
@@ -138,7 +140,6 @@ def walk(
     start: np.ndarray,
     goal: np.ndarray,
     initial_angles: np.ndarray,
-    progress: Callable[[str], None] | None = None,
 ) -> WalkResult:
     """Walk from ``start`` to ``goal`` (m, (x, y)) in ``world`` under ``policy``, within
     Algorithm 1's ``limits`` (stop distance, time limit, fall limits)."""
@@ -162,14 +163,15 @@ def walk(
         execution = world.execute(command.targets, command.stance, ev.fall_angle, ev.fall_height)
         cycles.append(CycleRecord(state, command, execution))
         state = world.measure()
-        if progress is not None:
-            progress(
-                f"cycle {len(cycles)}: "
-                f"S = ({state.base_pos[0]:+.3f}, {state.base_pos[1]:+.3f}) m, "
-                f"|G - S| = {np.hypot(*(goal - state.base_pos[:2])):.3f} m, "
-                f"compute {1e3 * command.compute_s:.1f} ms, "
-                f"sim {state.sim_time_s - sim_begin:.0f} s"
-            )
+        log.info(
+            "cycle %d: S = (%+.3f, %+.3f) m, |G - S| = %.3f m, compute %.1f ms, sim %.0f s",
+            len(cycles),
+            state.base_pos[0],
+            state.base_pos[1],
+            np.hypot(*(goal - state.base_pos[:2])),
+            1e3 * command.compute_s,
+            state.sim_time_s - sim_begin,
+        )
         if execution.fell:
             status, reason = "fell", f"cycle {len(cycles)}: {execution.fall_reason}"
             break

@@ -22,6 +22,7 @@ Nothing here is random: the same calls in a fresh world give bit-identical resul
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import sys
@@ -56,6 +57,7 @@ def _quiet_import_pybullet():
 
 
 pb = _quiet_import_pybullet()
+log = logging.getLogger(__name__)
 
 # Gains of the ``pd_torque`` actuator, the same for all twelve joints.
 # Load: a stance leg carries 3.8 kg * 9.81 m/s^2 / 4 = 9.3 N, 1-2 N m at its femur and knee
@@ -195,7 +197,7 @@ class World:
             if os.environ.get("DISPLAY"):
                 mode = pb.GUI
             else:
-                print("World: gui=True but DISPLAY is not set; using DIRECT", file=sys.stderr)
+                log.warning("World: gui=True but DISPLAY is not set; using DIRECT")
         self.client = pb.connect(mode)
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
