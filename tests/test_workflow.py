@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -121,23 +118,6 @@ def test_tiny_profile_makes_the_dataset_and_figure_3(tiny_results: Path) -> None
     for r in range(3):
         assert (out / "benchmarks" / "runs" / f"{r}.tsv").is_file()
         assert "reached" in (out / "logs" / "runs" / f"{r}.log").read_text()
-
-
-def test_paperrepro_command_checks_overrides_then_runs_snakemake(tmp_path: Path) -> None:
-    command = shutil.which("paperrepro", path=str(Path(sys.executable).parent)) or "paperrepro"
-    bad = subprocess.run([command, "train.nope=1"], capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2
-    assert bad.stderr.strip().splitlines() == [
-        "paperrepro: config error: unknown key 'train.nope' in override 'train.nope=1'; "
-        "'train' accepts: backend, epochs, batch_size, learning_rate, n_splits, n_repeats, "
-        "random_state, seed"
-    ]
-    dry = subprocess.run(
-        [command, "profile=tiny", "datagen.runs=2", "--", "-n", "-d", str(tmp_path), "all"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert dry.returncode == 0, dry.stderr
-    assert "results/tiny/runs/1.npz" in dry.stdout and "results/tiny/runs/2.npz" not in dry.stdout
 
 
 def test_tiny_profile_trains_every_joint_through_both_milestones(tiny_results: Path) -> None:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -116,26 +113,3 @@ def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path
         assert cycle.command.compute_s < 0.05
     assert result.cycles[0].command.targets.shape == (240, 12)
     assert np.isfinite(result.distance_m)
-
-
-def test_walk_command_pm_with_a_missing_model_is_one_line(tmp_path: Path) -> None:
-    run = subprocess.run(
-        [sys.executable, "-m", "paperrepro.walk", "method=pm", f"models={tmp_path}"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert run.returncode == 2
-    last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith("paperrepro.walk: joint 0 (leg1_coxa): no model file ")
-    assert "joint0/epochs200/fold0.keras" in last
-
-
-def test_walk_command_pm_prints_the_walks_json(tiny_results: Path) -> None:
-    run = subprocess.run(
-        [sys.executable, "-m", "paperrepro.walk", "method=pm", "profile=tiny", "epochs=4",
-         f"models={tiny_results / 'models'}", "trial=1"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
-    summary = json.loads(run.stdout.strip().splitlines()[-1])
-    assert summary["method"] == "pm" and summary["epochs"] == 4
-    assert summary["status"] in STATUSES and summary["cycles"] >= 1

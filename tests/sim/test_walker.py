@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import itertools
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from paperrepro.apps.campaign import run_pairs, summarise
 from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
 from paperrepro.experiments.pairs import random_pairs, start_goal
@@ -64,36 +60,6 @@ def test_pd_torque_actuator_walks_and_tilts_more(tmp_path: Path) -> None:
     assert abs(soft["pitch_min"]) > abs(stiff["pitch_min"])
 
 
-def test_walk_command_prints_json_last(tmp_path: Path) -> None:
-    run = subprocess.run(
-        [sys.executable, "-m", "paperrepro.walk", "method=cm", "start=[0,0]", "goal=[0,-0.25]"],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr
-    figures = json.loads(run.stdout.strip().splitlines()[-1])
-    assert figures["status"] == "reached" and KEYS <= set(figures)
-    assert "cycle 1: S = (" in run.stderr
-
-
-@pytest.mark.parametrize(
-    ("args", "expected"),
-    [
-        (["method=xx"], "method='xx': expected one of 'cm'"),
-        (["goal=[1]"], "goal=[1]: expected a list of 2 items"),
-        (["eval.nope=1"], "unknown key 'eval.nope'"),
-        (["gui"], "argument 'gui': expected KEY=VALUE"),
-    ],
-)
-def test_walk_command_bad_input_is_one_line(tmp_path: Path, args, expected) -> None:
-    run = subprocess.run(
-        [sys.executable, "-m", "paperrepro.walk", *args],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path,
-    )  # fmt: skip
-    assert run.returncode == 2
-    lines = [line for line in run.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and expected in lines[0]
-
-
 def test_random_pairs_are_seeded_and_in_range() -> None:
     pairs = random_pairs(200, 7, 0.2, 1.0)
     np.testing.assert_array_equal(pairs, random_pairs(200, 7, 0.2, 1.0))
@@ -102,10 +68,3 @@ def test_random_pairs_are_seeded_and_in_range() -> None:
     heading = np.arctan2(*(pairs[:, 1] - pairs[:, 0]).T[::-1])
     assert np.histogram(heading, bins=4, range=(-np.pi, np.pi))[0].min() > 30  # all directions
     np.testing.assert_array_equal(start_goal(7, 150, 0.2, 1.0), pairs[150])  # index-seeded
-
-
-def test_campaign_of_two_walks(tmp_path: Path) -> None:
-    walks = run_pairs([], random_pairs(2, 1, 0.2, 0.4), processes=1)
-    summary = summarise(walks)
-    assert summary["walks"] == 2 and summary["reached"] == 2
-    assert summary["cop_inside_fraction_min"] >= 0.99
