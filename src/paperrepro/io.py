@@ -33,6 +33,31 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
         raise
 
 
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary file name beside ``path`` (same suffix), moved onto ``path`` on success.
+
+    For writers that take a file name rather than a handle (``keras.saving.save_model`` wants
+    a ``.keras`` name). The block writes to the yielded path; an exception or an
+    interruption leaves ``path`` untouched and removes the temporary file.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
+    )
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def save_npz(path: str | os.PathLike[str], **arrays) -> None:
     """Write arrays to a compressed ``.npz`` at ``path`` atomically."""
     import numpy as np

@@ -29,15 +29,10 @@ from paperrepro.config import TrainConfig
 from paperrepro.io import save_npz
 from paperrepro.learning import stacked as st
 from paperrepro.learning.dataset import DatasetError
+from paperrepro.learning.folds import fold_indices, member_seed, order_generator
 from paperrepro.learning.model import compile_table4, table4_model
-from paperrepro.learning.trainer import (
-    TrainingError,
-    fold_indices,
-    load_joint,
-    member_seed,
-    order_generator,
-    train_joint,
-)
+from paperrepro.learning.state import TrainingError
+from paperrepro.learning.trainer import load_joint, train_joint
 
 JOINT = 5
 N_CYCLES = 26  # not a multiple of 4: the last 2 are trimmed, 18 train / 6 test per fold

@@ -39,8 +39,7 @@ from paperrepro.learning.model import (
     compile_table4,
     table4_model,
 )
-
-WEIGHT_NAMES = ("W1", "b1", "W2", "b2", "W3", "b3")  # Table-4 order of model.get_weights()
+from paperrepro.learning.state import WEIGHT_NAMES
 
 
 @keras.saving.register_keras_serializable(package="paperrepro")
@@ -179,47 +178,110 @@ def compile_stacked(
 # --------------------------------------------------------------------------- optimizer state
 
 
-def _slots(model: keras.Model) -> tuple[list, list]:
-    """Adam's first and second moments, in the order of ``model.trainable_variables``."""
+def _adam_layout(model: keras.Model) -> tuple[int, list[int], list[int]]:
+    """Where Adam keeps its step count and moments in ``optimizer.variables``.
+
+    Returns the index of ``optimizer.iterations`` and, per weight in ``WEIGHT_NAMES`` order,
+    the index of its first moment and of its second. Keras names a moment after its weight
+    (``{weight.path with / as _}_momentum`` and ``_velocity``, the documented pattern of
+    ``add_variable_from_reference``); a Keras that lays them out otherwise is an error here,
+    not a silent mix-up.
+    """
     opt = model.optimizer
     if not opt.built:
         opt.build(model.trainable_variables)
-    index = [opt._get_variable_index(v) for v in model.trainable_variables]
-    return [opt._momentums[i] for i in index], [opt._velocities[i] for i in index]
+    variables = opt.variables
+    by_name = {v.name: i for i, v in enumerate(variables)}
+    steps = [i for i, v in enumerate(variables) if v is opt.iterations]
+    firsts, seconds = [], []
+    for weight in model.trainable_variables:
+        ref = weight.path.replace("/", "_")
+        for slot, found in (("momentum", firsts), ("velocity", seconds)):
+            if f"{ref}_{slot}" not in by_name:
+                raise RuntimeError(
+                    f"optimizer {opt.name!r} has no variable {ref}_{slot}: expected Adam's "
+                    f"moments named after the weights (Keras {keras.__version__})"
+                )
+            found.append(by_name[f"{ref}_{slot}"])
+    if len(steps) != 1 or len(firsts) != len(WEIGHT_NAMES):
+        raise RuntimeError(
+            f"optimizer {opt.name!r}: expected one step counter and moments of "
+            f"{len(WEIGHT_NAMES)} weights, found {len(steps)} and {len(firsts)}"
+        )
+    return steps[0], firsts, seconds
 
 
-def optimizer_state(model: keras.Model) -> dict[str, np.ndarray]:
-    """Adam's state: ``iterations`` and, per weight, ``m_W1``, ``v_W1``, ... (same shapes)."""
-    momentums, velocities = _slots(model)
-    state = {"iterations": np.asarray(int(model.optimizer.iterations.numpy()), dtype=np.int64)}
-    for name, m, v in zip(WEIGHT_NAMES, momentums, velocities, strict=True):
-        state[f"m_{name}"] = np.asarray(m.numpy())
-        state[f"v_{name}"] = np.asarray(v.numpy())
-    return state
+def adam_state(model: keras.Model) -> tuple[int, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Adam's step count and first and second moments by weight name (shapes of the weights).
+
+    Read through Keras' public optimizer API (``save_own_variables``, ``variables``).
+    """
+    store: dict[str, np.ndarray] = {}
+    model.optimizer.save_own_variables(store)
+    step, firsts, seconds = _adam_layout(model)
+    momentum = {n: np.asarray(store[str(i)]) for n, i in zip(WEIGHT_NAMES, firsts, strict=True)}
+    velocity = {n: np.asarray(store[str(i)]) for n, i in zip(WEIGHT_NAMES, seconds, strict=True)}
+    return int(store[str(step)]), momentum, velocity
 
 
-def set_optimizer_state(model: keras.Model, state: dict[str, np.ndarray]) -> None:
-    """Restore Adam's state written by :func:`optimizer_state`."""
-    momentums, velocities = _slots(model)
-    model.optimizer.iterations.assign(int(state["iterations"]))
-    for name, m, v in zip(WEIGHT_NAMES, momentums, velocities, strict=True):
-        m.assign(np.asarray(state[f"m_{name}"], dtype="float32"))
-        v.assign(np.asarray(state[f"v_{name}"], dtype="float32"))
+def set_adam_state(
+    model: keras.Model,
+    iterations: int,
+    momentum: dict[str, np.ndarray],
+    velocity: dict[str, np.ndarray],
+) -> None:
+    """Restore Adam's state as :func:`adam_state` returns it (other variables kept as they are).
+
+    Written through ``save_own_variables`` / ``load_own_variables``, each value cast to its
+    variable's dtype (float32 moments, Keras' integer step counter).
+    """
+    opt = model.optimizer
+    step, firsts, seconds = _adam_layout(model)
+    store: dict[str, np.ndarray] = {}
+    opt.save_own_variables(store)
+    values = {step: iterations}
+    for name, i, j in zip(WEIGHT_NAMES, firsts, seconds, strict=True):
+        values[i], values[j] = momentum[name], velocity[name]
+    for i, value in values.items():
+        current = store[str(i)]
+        value = np.asarray(value, dtype=current.dtype)
+        if value.shape != current.shape:
+            raise ValueError(
+                f"{opt.variables[i].name} of shape {value.shape}: expected {current.shape}"
+            )
+        store[str(i)] = value
+    opt.load_own_variables(store)
 
 
-def extract_member(model: keras.Model, k: int, learning_rate: float = 0.001) -> keras.Sequential:
-    """Member ``k`` as a plain compiled Table-4 model with its trained weights and Adam state.
+def member_model(
+    weights: Sequence[np.ndarray],
+    iterations: int,
+    momentum: dict[str, np.ndarray],
+    velocity: dict[str, np.ndarray],
+    learning_rate: float = 0.001,
+) -> keras.Sequential:
+    """One member as a plain compiled Table-4 model with its trained weights and Adam state.
 
-    The result is what training that member alone would have left: ready for
+    ``weights`` in Table-4 order (W1 (4, 16), b1 (16,), ...), the moments by weight name with
+    the same shapes. The result is what training that member alone would have left: ready for
     ``keras.saving.save_model`` (``.keras``) and loadable without this module.
     """
     member = compile_table4(table4_model(0), learning_rate)
-    member.set_weights(member_weights(model, k))
-    member.optimizer.build(member.trainable_variables)
-    state = optimizer_state(model)
-    sliced = {key: value[k] for key, value in state.items() if key != "iterations"}
-    set_optimizer_state(member, {"iterations": state["iterations"], **sliced})
+    member.set_weights([np.asarray(w, dtype="float32") for w in weights])
+    set_adam_state(member, iterations, momentum, velocity)
     return member
+
+
+def extract_member(model: keras.Model, k: int, learning_rate: float = 0.001) -> keras.Sequential:
+    """Member ``k`` of a compiled stacked model as :func:`member_model` builds it."""
+    iterations, momentum, velocity = adam_state(model)
+    return member_model(
+        member_weights(model, k),
+        iterations,
+        {name: m[k] for name, m in momentum.items()},
+        {name: v[k] for name, v in velocity.items()},
+        learning_rate,
+    )
 
 
 # --------------------------------------------------------------------------- data
@@ -374,18 +436,19 @@ __all__ = [
     "EpochBlocks",
     "MemberMSE",
     "StackedDense",
+    "adam_state",
     "compile_stacked",
     "epoch_layout",
     "extract_member",
     "fit_epochs",
     "from_members",
     "initial_stacked",
+    "member_model",
     "member_mse_sum",
     "member_weights",
     "members_of",
-    "optimizer_state",
     "predict_members",
-    "set_optimizer_state",
+    "set_adam_state",
     "set_stacked_weights",
     "stacked_model",
     "stacked_weights",
