@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +66,35 @@ def test_a_missing_model_names_the_joint_and_the_file(saved_models, tmp_path) ->
     damaged.write_bytes(b"not a zip")
     with pytest.raises(ModelFileError, match=r"^joint 0 \(leg1_coxa\): unreadable model file"):
         load_joint_models(tmp_path, EPOCHS, [1] * N_JOINTS)
+
+
+def test_a_truncated_or_damaged_model_file_is_one_clear_line(saved_models, tmp_path) -> None:
+    root, _ = saved_models
+    real = (joint_dir(root, 0, EPOCHS) / "fold1.keras").read_bytes()
+    truncated = bytearray(real[: len(real) // 2])  # a copy cut off mid-write
+    flipped = bytearray(real)  # bit rot inside the weights, the zip structure intact
+    with zipfile.ZipFile(io.BytesIO(real)) as archive:
+        info = archive.getinfo("model.weights.h5")
+    offset = (
+        info.header_offset + 30 + len(info.filename) + len(info.extra) + info.compress_size // 2
+    )
+    flipped[offset] ^= 0xFF
+    for content, text in (
+        (truncated, "not a zip archive, truncated or damaged"),
+        (flipped, "model.weights.h5 fails its CRC check"),
+    ):
+        for j in range(N_JOINTS):
+            path = joint_dir(tmp_path, j, EPOCHS) / "fold1.keras"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(real if j else bytes(content))
+        with pytest.raises(ModelFileError) as err:
+            load_joint_models(tmp_path, EPOCHS, [1] * N_JOINTS)
+        message = str(err.value)
+        assert "\n" not in message and "File not found" not in message
+        assert message.startswith(f"joint 0 (leg1_coxa): unreadable model file {tmp_path}")
+        assert text in message and "expected the complete .keras archive of fold 1" in message
+    (joint_dir(tmp_path, 0, EPOCHS) / "fold1.keras").write_bytes(real)
+    assert load_joint_models(tmp_path, EPOCHS, [1] * N_JOINTS).W1.shape == (12, 4, 16)
 
 
 def test_bad_inputs_are_refused(saved_models) -> None:

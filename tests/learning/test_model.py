@@ -121,3 +121,31 @@ def test_configure_sets_backend_and_thread_pools() -> None:
     assert tf_env["XLA_FLAGS"] is None and tf_env["TF_CPP_MIN_LOG_LEVEL"] == "2"
     assert jax_env["KERAS_BACKEND"] == "jax" and jax_env["NPROC"] == "1"
     assert jax_env["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=false"
+
+
+def test_adam_state_round_trips_through_the_public_optimizer_api() -> None:
+    rng = np.random.default_rng(2)
+    xs = rng.uniform(-1, 1, (3, 2, 4)).astype("float32")
+    ys = rng.normal(size=(3, 2, 240)).astype("float32")
+    model = st.compile_stacked(st.initial_stacked([4, 5]), 0.001, 3)
+    st.fit_epochs(model, xs, ys, 3)
+    iterations, momentum, velocity = st.adam_state(model)
+    assert iterations == 3
+    weights = model.trainable_variables
+    for name, w in zip(st.WEIGHT_NAMES, weights, strict=True):
+        assert momentum[name].shape == velocity[name].shape == tuple(w.shape)
+        # first moments of either sign, second moments (squares) never negative
+        assert np.any(momentum[name] < 0) and np.all(velocity[name] >= 0)
+        assert np.any(velocity[name] > 0)
+    other = st.compile_stacked(st.stacked_model(2), 0.001, 3)
+    st.set_adam_state(other, iterations, momentum, velocity)
+    for got, want in zip(other.optimizer.variables, model.optimizer.variables, strict=True):
+        assert np.array_equal(got.numpy(), want.numpy()), got.path
+    member = st.extract_member(model, 1)
+    k_iterations, k_momentum, k_velocity = st.adam_state(member)
+    assert k_iterations == 3
+    for name in st.WEIGHT_NAMES:
+        assert np.array_equal(k_momentum[name], momentum[name][1])
+        assert np.array_equal(k_velocity[name], velocity[name][1])
+    with pytest.raises(ValueError, match=r"of shape \(3, 240\): expected \(2, 240\)"):
+        st.set_adam_state(other, 0, momentum, {**velocity, "b3": np.zeros((3, 240))})

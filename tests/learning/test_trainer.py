@@ -165,36 +165,55 @@ def test_stacked_training_equals_separate_fits_bitwise_on_jax(tmp_path: Path, da
             assert np.array_equal(got.numpy(), want.numpy()), f"fold {f}: {got.path}"
 
 
-def test_stacked_training_equals_separate_fits_on_tensorflow(tmp_path: Path) -> None:
-    code = f"""
-        import json, sys
-        sys.path.insert(0, {str(Path(__file__).parent)!r})
-        from paperrepro.learning.backend import configure
-        configure("tensorflow", 1)
-        import keras, numpy as np
-        import test_trainer as t
-        X, Y = t.small_dataset()
-        Yj = Y[:, :, t.JOINT]
-        cfg = t.small_config(backend="tensorflow")
-        t.train_joint(X, Yj, t.JOINT, cfg, 3, None, {str(tmp_path)!r}, log=lambda line: None)
-        stacked = [keras.saving.load_model({str(tmp_path)!r} + f"/fold{{f}}.keras").get_weights()
-                   for f in range(4)]
-        result = {{"backend": keras.backend.backend()}}
-        for jit in ("auto", True):  # Keras' default compile (no XLA on TF here), and XLA
-            diffs = []
-            for got, alone in zip(stacked, t.separate_fits(X, Yj, cfg, 3, jit_compile=jit)):
-                diffs.append(max(float(np.abs(a - b).max())
-                                 for a, b in zip(got, alone.get_weights())))
-            result[str(jit)] = diffs
-        print(json.dumps(result))
-    """
+# TensorFlow's default CPU kernels are chosen per machine: oneDNN's (on by default only on
+# some CPUs, and picking its kernels by instruction set at run time) or Eigen's, which
+# reduce in different orders, and the stacked einsum and a Dense layer's matmul may land on
+# different ones. So each comparison pins its kernels: "deterministic" turns oneDNN off and
+# TF's op determinism on (Keras then compiles no XLA: both sides run the same deterministic
+# TF kernels), "xla" compiles both sides with XLA; one thread each. Both must then agree
+# bit for bit, on any machine, whatever else runs on its cores.
+TF_COMPARISON = """
+    import json, os, sys
+    if {deterministic}:
+        os.environ["TF_ENABLE_ONEDNN_OPTS"] = "0"  # read when TensorFlow is imported
+    sys.path.insert(0, {tests!r})
+    from paperrepro.learning.backend import configure
+    configure("tensorflow", 1)
+    import keras, numpy as np, tensorflow as tf
+    tf.config.threading.set_intra_op_parallelism_threads(1)
+    tf.config.threading.set_inter_op_parallelism_threads(1)
+    if {deterministic}:
+        tf.config.experimental.enable_op_determinism()
+    import test_trainer as t
+    X, Y = t.small_dataset()
+    Yj = Y[:, :, t.JOINT]
+    cfg = t.small_config(backend="tensorflow")
+    t.train_joint(X, Yj, t.JOINT, cfg, 3, None, {out!r}, log=lambda line: None)
+    alone = t.separate_fits(X, Yj, cfg, 3, jit_compile="auto" if {deterministic} else True)
+    diffs = []
+    for f, model in enumerate(alone):
+        stacked = keras.saving.load_model({out!r} + f"/fold{{f}}.keras")
+        pairs = [*zip(stacked.get_weights(), model.get_weights())]
+        pairs += [(a.numpy(), b.numpy())
+                  for a, b in zip(stacked.optimizer.variables, model.optimizer.variables)]
+        diffs.append(max(float(np.abs(a - b).max()) for a, b in pairs))
+    print(json.dumps({{"backend": keras.backend.backend(), "xla": alone[0].jit_compile,
+                      "diffs": diffs}}))
+"""
+
+
+@pytest.mark.parametrize("kernels", ["deterministic", "xla"])
+def test_stacked_training_equals_separate_fits_on_tensorflow(tmp_path: Path, kernels) -> None:
+    deterministic = kernels == "deterministic"
+    code = TF_COMPARISON.format(
+        deterministic=deterministic, tests=str(Path(__file__).parent), out=str(tmp_path)
+    )
     run = run_python(code)
     assert run.returncode == 0, run.stderr[-3000:]
     result = last_json(run.stdout)
-    assert result["backend"] == "tensorflow"
-    assert len(result["auto"]) == len(result["True"]) == 4
-    assert max(result["auto"]) <= 1e-6, result  # default TF kernels sum in another order
-    assert max(result["True"]) == 0.0, result  # the same XLA compilation: bit-identical
+    assert result["backend"] == "tensorflow" and result["xla"] is not deterministic, result
+    assert len(result["diffs"]) == 4
+    assert max(result["diffs"]) == 0.0, result  # weights and Adam state, every fold
 
 
 def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path) -> None:

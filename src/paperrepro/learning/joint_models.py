@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +95,27 @@ class JointModels:
         return self.predict(np.r_[s_xy, g_xy][None])[0]
 
 
+def _archive_damage(path: Path) -> str:
+    """Why ``path`` is not a complete ``.keras`` archive, or "" if it is one.
+
+    Keras reports any file that is not a zip archive as "File not found", so a truncated
+    model is told apart here first: not a zip (its central directory, at the end, is cut
+    off), a member whose CRC fails, or a missing part.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+            names = set(archive.namelist())
+    except zipfile.BadZipFile as exc:
+        return f"not a zip archive, truncated or damaged: {exc}"
+    except (OSError, EOFError, zlib.error) as exc:
+        return f"damaged zip archive: {type(exc).__name__}: {exc}"
+    if bad is not None:
+        return f"damaged zip archive: {bad} fails its CRC check"
+    missing = sorted({"config.json", "model.weights.h5"} - names)
+    return f"zip archive without {', '.join(missing)}" if missing else ""
+
+
 def load_joint_models(
     models_dir: str | os.PathLike[str], epochs: int, folds: Sequence[int]
 ) -> JointModels:
@@ -113,11 +136,18 @@ def load_joint_models(
                 f"{_where(j)}: no model file {path}: expected fold {fold} of train_joint at "
                 f"{epochs} epochs"
             )
+        damage = _archive_damage(path)
+        if damage:
+            raise ModelFileError(
+                f"{_where(j)}: unreadable model file {path} ({damage}): expected the complete "
+                f".keras archive of fold {fold} at {epochs} epochs (rerun train_joint)"
+            )
         try:
             model = keras.saving.load_model(path, compile=False)
         except Exception as exc:  # Keras raises many types for a damaged archive
+            first = str(exc).splitlines()[0] if str(exc) else ""
             raise ModelFileError(
-                f"{_where(j)}: unreadable model file {path} ({type(exc).__name__}: {exc})"
+                f"{_where(j)}: unreadable model file {path} ({type(exc).__name__}: {first})"
             ) from None
         w = model.get_weights()
         shapes = [a.shape for a in w]
