@@ -290,18 +290,21 @@ def joint_metrics(
     *,
     resumed_from: int,
     samples: int,
-    test_samples: int,
-    backend: str,
-    groups: int,
     max_members: int,
     train_seconds: float,
 ) -> dict:
-    """The ``metrics.json`` record of a job (``wall_seconds`` left at 0 for the caller)."""
+    """The ``metrics.json`` record of a job that trained ``state`` from epoch ``resumed_from``.
+
+    ``train_mse`` and ``test_mse`` (F,) rad^2 per fold; ``samples`` the cycles given before
+    trimming; ``train_seconds`` the time inside :func:`train_group`. ``wall_seconds`` is left
+    at 0 for :func:`write_outputs`.
+    """
     joint, folds, n_used = state.settings.joint, state.folds, state.settings.samples_used
+    test_samples = n_used // cfg.n_splits  # KFold of a multiple of n_splits: equal parts
     n_train = n_used - test_samples
     epochs = state.epochs_done - resumed_from
     member_steps = epochs * n_train * folds
-    stacked_steps = epochs * n_train * groups
+    stacked_steps = epochs * n_train * len(member_groups(folds, max_members))
     per_fold = []
     for f in range(folds):
         per_fold.append(
@@ -340,7 +343,7 @@ def joint_metrics(
         "seed": cfg.seed,
         "learning_rate": cfg.learning_rate,
         "batch_size": cfg.batch_size,
-        "backend": backend,
+        "backend": cfg.backend,
         "max_members": max_members,
         "wall_seconds": 0.0,
         "train_seconds": train_seconds,
@@ -499,9 +502,6 @@ def train_joint(
         evaluate_folds(final, X, Y_joint, test_idx, groups),
         resumed_from=state.epochs_done,
         samples=samples,
-        test_samples=test_idx.shape[1],
-        backend=backend,
-        groups=len(groups),
         max_members=max_members,
         train_seconds=train_seconds,
     )
