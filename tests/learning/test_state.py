@@ -147,6 +147,7 @@ def _meta(change):
         (_meta(lambda m: m.__setitem__("epoch_done", m.pop("epochs_done"))), "meta has"),
         (_meta(lambda m: m.__setitem__("epochs_done", 3)), "loss_history of shape (2, 3)"),
         (lambda a: a.__setitem__("v_W2", a["v_W2"][:2]), "do not fit together"),
+        (_meta(lambda m: m["rng_states"][1].__setitem__("bit_generator", "MT19937")), "PCG64"),
         (lambda a: a.__setitem__("meta", np.asarray("{not json")), "not a readable training state"),
     ],
 )

@@ -205,6 +205,13 @@ class TrainingState:
             raise TrainingError(
                 f"{path}: training state meta has {got}: expected {[*fields, *_META_EXTRA]}"
             )
+        rng_states = meta["rng_states"]
+        if not isinstance(rng_states, list) or not all(
+            isinstance(r, dict) and r.get("bit_generator") == "PCG64" for r in rng_states
+        ):
+            raise TrainingError(
+                f"{path}: training state rng_states: expected one PCG64 Generator state per fold"
+            )
         history = raw["loss_history"]
         if history.ndim != 2 or history.shape[0] != meta["epochs_done"]:
             raise TrainingError(
@@ -218,7 +225,7 @@ class TrainingState:
                 momentum={n: raw[f"m_{n}"] for n in WEIGHT_NAMES},
                 velocity={n: raw[f"v_{n}"] for n in WEIGHT_NAMES},
                 iterations=int(raw["iterations"]),
-                rng_states=tuple(meta["rng_states"]),
+                rng_states=tuple(rng_states),
                 loss_history=history,
             )
         except ValueError as exc:
