@@ -171,7 +171,8 @@ def test_stacked_training_equals_separate_fits_bitwise_on_jax(tmp_path: Path, da
 # different ones. So each comparison pins its kernels: "deterministic" turns oneDNN off and
 # TF's op determinism on (Keras then compiles no XLA: both sides run the same deterministic
 # TF kernels), "xla" compiles both sides with XLA; one thread each. Both must then agree
-# bit for bit, on any machine, whatever else runs on its cores.
+# bit for bit, on any machine, whatever else runs on its cores. (Unpinned, the stacked XLA
+# run against default-kernel fits differed by up to 6.9e-7 with oneDNN and 4.0e-6 without.)
 TF_COMPARISON = """
     import json, os, sys
     if {deterministic}:
