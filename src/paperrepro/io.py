@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 import zipfile
@@ -33,36 +34,127 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
         raise
 
 
+class NotWritableError(PermissionError):
+    """An output that cannot be written: its directory is read-only (one line naming it)."""
+
+
+def _not_writable(target: Path, exc: OSError) -> NotWritableError:
+    """The one-line error for ``target``, naming the directory that refused the write: the
+    nearest one that exists, since a missing folder is created under it."""
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return NotWritableError(
+        f"{folder}: not writable ({exc.strerror}): expected a directory this user may write "
+        f"{target.name} into"
+    )
+
+
+# Refusals of the file system, as opposed to a full disk or a bad path: the directory's mode
+# or a read-only mount.
+_REFUSED = (errno.EACCES, errno.EPERM, errno.EROFS)
+
+
 def save_npz(path: str | os.PathLike[str], **arrays) -> None:
-    """Write arrays to a compressed ``.npz`` at ``path`` atomically."""
-    import numpy as np
+    """Write arrays to a compressed ``.npz`` at ``path`` atomically.
 
-    with atomic_write(path, "wb") as handle:
-        np.savez_compressed(handle, **arrays)
-
-
-def load_npz(
-    path: str | os.PathLike[str], error: type[Exception], noun: str, missing_hint: str = ""
-) -> dict:
-    """Every array of the ``.npz`` at ``path``, read eagerly (no pickles).
-
-    A missing file raises ``error("{path}: no such {noun}{missing_hint}")``; a truncated or
-    foreign one ``error("{path}: not a readable {noun} (...)")``: one line naming the file.
+    A read-only directory raises :class:`NotWritableError` naming it.
     """
     import numpy as np
 
-    path = Path(path)
     try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        with atomic_write(path, "wb") as handle:
+            np.savez_compressed(handle, **arrays)
+    except OSError as exc:
+        if exc.errno in _REFUSED:
+            raise _not_writable(Path(path), exc) from None
+        raise
+
+
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a member first, or an empty archive
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def load_npz(
+    path: str | os.PathLike[str],
+    error: type[Exception],
+    noun: str,
+    missing_hint: str = "",
+    *,
+    tag: str | int | None = None,
+) -> dict:
+    """Every array of the ``.npz`` at ``path``, read eagerly (no pickles).
+
+    Every failure is one line naming the file: a missing file raises
+    ``error("{path}: no such {noun}{missing_hint}")``; an unreadable, truncated, damaged or
+    foreign one ``error("{path}: not a readable {noun}: ...")``; and, when ``tag`` is given,
+    a file whose ``format`` array is not that tag ``error("{path}: not a {noun}:
+    format=...: expected ...")``.
+    """
+    path = Path(path)
+    unreadable = f"{path}: not a readable {noun}"
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(_NPY_MAGIC))
+            if not head.startswith(_ZIP_MAGIC):
+                found = (
+                    "an empty file"
+                    if not head
+                    else "a single .npy array"
+                    if head == _NPY_MAGIC
+                    else "other data"
+                )
+                raise error(f"{unreadable}: expected a .npz (zip) archive, found {found}")
+            handle.seek(0)
+            raw = _read_members(handle, error, unreadable)
+    except error:
+        raise
     except FileNotFoundError:
         raise error(f"{path}: no such {noun}{missing_hint}") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else ""
-        raise error(f"{path}: not a readable {noun} ({type(exc).__name__}: {msg})") from None
+    except OSError as exc:  # a directory, no permission to read, an I/O error
+        raise error(f"{unreadable}: {exc.strerror or type(exc).__name__}") from None
+    if tag is not None:
+        found = raw["format"].item() if "format" in raw and raw["format"].shape == () else None
+        if found != tag or type(found) is not type(tag):
+            raise error(f"{path}: not a {noun}: format={found!r}: expected {tag!r}")
+    return raw
+
+
+def _read_members(handle: IO[bytes], error: type[Exception], unreadable: str) -> dict:
+    import numpy as np
+
+    try:
+        data = np.load(handle, allow_pickle=False)
+    except (ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise error(f"{unreadable}: damaged or truncated archive ({exc})") from None
+    out = {}
+    with data:
+        for key in data.files:
+            try:
+                out[key] = data[key]
+            except ValueError as exc:
+                if "allow_pickle" in str(exc):  # numpy's message suggests loading it unsafely
+                    raise error(
+                        f"{unreadable}: array {key!r} holds Python objects, which are never "
+                        f"unpickled: expected plain arrays"
+                    ) from None
+                raise error(f"{unreadable}: array {key!r} is damaged ({exc})") from None
+            # A damaged member fails in zlib, zipfile or numpy's header parser, whose
+            # exceptions share no base but Exception.
+            except Exception as exc:
+                raise error(
+                    f"{unreadable}: array {key!r} is damaged ({type(exc).__name__})"
+                ) from None
+    return out
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with atomic_write(path, "w") as handle:
-        handle.write(text)
+    """Write ``text`` to ``path`` atomically; a read-only directory raises
+    :class:`NotWritableError` naming it."""
+    try:
+        with atomic_write(path, "w") as handle:
+            handle.write(text)
+    except OSError as exc:
+        if exc.errno in _REFUSED:
+            raise _not_writable(Path(path), exc) from None
+        raise

@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
+
 import numpy as np
 import pytest
 
 from paperrepro.config import compose, walk_setup
 from paperrepro.experiments.cycles import clean
-from paperrepro.experiments.datagen import TIMING_FIELDS, generate_run, run_start_goal
+from paperrepro.experiments.datagen import (
+    ITERATION_FIELDS,
+    TIMING_FIELDS,
+    RunRecord,
+    generate_run,
+    run_start_goal,
+)
 from paperrepro.io import save_npz
 from paperrepro.learning.dataset import DatasetError, load_dataset, save_dataset
 from paperrepro.robot.urdf import write_urdf
+from paperrepro.sim.walker import WalkStatus
 
 
 @pytest.fixture(scope="module")
@@ -33,52 +43,99 @@ def test_run_zero_is_the_papers_walk_and_others_are_seeded(tiny) -> None:
 
 def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
     cfg, urdf, _ = tiny
-    a = generate_run(walk_setup(cfg), cfg.datagen, 1, urdf)
-    b = generate_run(walk_setup(cfg), cfg.datagen, 1, urdf)
-    assert set(a) == set(b)
+    first = generate_run(walk_setup(cfg), cfg.datagen, 1, urdf)
+    a = first.npz_arrays()
+    b = generate_run(walk_setup(cfg), cfg.datagen, 1, urdf).npz_arrays()
+    assert list(a) == list(b)
     for key in set(a) - set(TIMING_FIELDS):
-        assert a[key].tobytes() == b[key].tobytes(), key
-    assert str(a["status"]) == "reached"
-    assert a["targets"].shape == (len(a["cycle"]), 60, 12)
-    assert (a["steps"] == 60).all()
+        assert a[key].dtype == b[key].dtype and a[key].tobytes() == b[key].tobytes(), key
+    assert first.status is WalkStatus.REACHED and first.run == 1
+    assert first.targets.shape == (len(first.cycle), 60, 12)
+    assert (first.steps == 60).all()
 
 
-def test_cleaning_keeps_complete_cycles_and_counts_drops(tiny, tmp_path) -> None:
+@pytest.fixture(scope="module")
+def run0(tiny) -> RunRecord:
     cfg, urdf, _ = tiny
-    record = generate_run(walk_setup(cfg), cfg.datagen, 0, urdf)
+    return generate_run(walk_setup(cfg), cfg.datagen, 0, urdf)
+
+
+def test_run_record_reads_back_what_it_wrote(run0, tmp_path) -> None:
+    path = tmp_path / "0.npz"
+    run0.to_npz(path)
+    again = RunRecord.from_npz(path)
+    for key, array in run0.npz_arrays().items():
+        back = again.npz_arrays()[key]
+        assert back.dtype == array.dtype and back.tobytes() == array.tobytes(), key
+    assert again.status is WalkStatus.REACHED and isinstance(again.reason, str)
+
+
+def test_a_foreign_or_incomplete_run_file_is_one_line(run0, tmp_path) -> None:
+    arrays = run0.npz_arrays()
+    cases = {
+        "format=2: expected 1": {**arrays, "format": np.array(2)},
+        "format='1': expected 1": {**arrays, "format": np.array("1")},
+        "run file lacks ['cost']": {k: v for k, v in arrays.items() if k != "cost"},
+        "steps has shape (3,): expected": {**arrays, "steps": arrays["steps"][:3]},
+        "status='lost': expected one of": {**arrays, "status": np.array("lost")},
+    }
+    for expected, bad in cases.items():
+        path = tmp_path / "0.npz"
+        save_npz(path, **bad)
+        with pytest.raises(DatasetError) as info:
+            RunRecord.from_npz(path)
+        message = str(info.value)
+        assert message.startswith(f"{path}: ") and expected in message and "\n" not in message
+
+
+def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, tmp_path) -> None:
+    runs = tmp_path / "runs"
+    run0.to_npz(runs / "0.npz")
+    dataclasses.replace(run0, run=1).to_npz(runs / "1.npz")
+    shutil.copy(runs / "0.npz", runs / "2.npz")  # run 2 lost, run 0 copied in its place
+    with pytest.raises(DatasetError, match=r"2.npz: run=0: expected run 2 as its file name says"):
+        clean([runs / "0.npz", runs / "1.npz", runs / "2.npz"])
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(runs / "1.npz", copy / "1.npz")
+    with pytest.raises(DatasetError, match=r"copy/1.npz: run=1: already given as .*runs/1.npz"):
+        clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"])
+    _, _, summary = clean([runs / "0.npz", runs / "1.npz"])
+    assert summary["runs"] == 2 and summary["runs_by_status"] == {"reached": 2}
+
+
+def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None:
+    record = run0
     complete = tmp_path / "0.npz"
-    save_npz(complete, **record)
-    cut = dict(record)  # the last cycle stopped after 30 samples of its third iteration
-    last = np.flatnonzero(record["cycle"] == record["cycle"].max())
-    keep = np.ones(len(record["cycle"]), dtype=bool)
+    record.to_npz(complete)
+    # Run 1: the last cycle stopped after 30 samples of its third iteration.
+    last = np.flatnonzero(record.cycle == record.cycle.max())
+    keep = np.ones(len(record.cycle), dtype=bool)
     keep[last[3:]] = False
-    for key in ("cycle", "S", "G", "targets", "measured", "steps"):
-        cut[key] = record[key][keep]
+    cut = {key: getattr(record, key)[keep] for key in ITERATION_FIELDS}
     cut["steps"] = cut["steps"].copy()
     cut["steps"][-1] = 30
     partial = tmp_path / "1.npz"
-    save_npz(partial, **cut)
-    fell = dict(record, status=np.array("fell"), reason=np.array("roll"))
+    dataclasses.replace(record, run=1, **cut).to_npz(partial)
     fallen = tmp_path / "2.npz"
-    save_npz(fallen, **fell)
+    dataclasses.replace(record, run=2, status=WalkStatus.FELL, reason="roll").to_npz(fallen)
     x, y, summary = clean([complete, partial, fallen])
-    cycles = len(np.unique(record["cycle"]))
+    cycles = len(np.unique(record.cycle))
     assert summary["cycles_kept"] == len(x) == cycles + cycles - 1
     assert summary["dropped_because"] == {"fewer than 240 steps": 1, "run fell": cycles}
     assert summary["runs_by_status"] == {"fell": 1, "reached": 2}
     assert x.shape == (len(x), 4) and y.shape == (len(x), 240, 12)
-    np.testing.assert_array_equal(x[0], [*record["S"][0, :2], 0.0, -0.25])
-    np.testing.assert_array_equal(y[0], record["targets"][:4].reshape(240, 12))
+    np.testing.assert_array_equal(x[0], [*record.S[0, :2], 0.0, -0.25])
+    np.testing.assert_array_equal(y[0], record.targets[:4].reshape(240, 12))
     save_dataset(x, y, summary, tmp_path / "cycles.npz", tmp_path / "summary.json")
     x2, y2 = load_dataset(tmp_path / "cycles.npz")
     np.testing.assert_array_equal(x2, x)
     np.testing.assert_array_equal(y2, y)
 
 
-def test_corrupt_or_truncated_run_file_is_one_line_naming_it(tiny, tmp_path) -> None:
-    cfg, urdf, _ = tiny
+def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> None:
     good = tmp_path / "0.npz"
-    save_npz(good, **generate_run(walk_setup(cfg), cfg.datagen, 0, urdf))
+    run0.to_npz(good)
     truncated = tmp_path / "1.npz"
     truncated.write_bytes(good.read_bytes()[:500])
     garbage = tmp_path / "2.npz"

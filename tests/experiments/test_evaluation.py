@@ -19,10 +19,11 @@ from paperrepro.experiments.evaluation import (
     perturbed_walk,
     run_walks,
 )
+from paperrepro.io import save_npz
 from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
-from paperrepro.sim.records import WalkRecordError, load_walk
-from paperrepro.sim.walker import STATUSES, CycleCommand
+from paperrepro.sim.records import WalkRecord, WalkRecordError, load_summaries
+from paperrepro.sim.walker import CycleCommand, WalkStatus
 
 
 def test_trial_perturbations_are_seeded_shared_and_distinct(cfg) -> None:
@@ -70,34 +71,76 @@ def test_cm_trials_are_recorded_and_repeat_exactly(tmp_path: Path) -> None:
     write_urdf(cfg.robot, urdf)
     paths = [tmp_path / "a1.npz", tmp_path / "a2.npz"]
     summaries = run_walks(cfg, "cm", "trials", urdf, paths)
-    assert [s["status"] for s in summaries] == ["reached", "reached"]
-    assert [s["index"] for s in summaries] == [1, 2] and summaries[0]["method"] == "cm"
-    record = load_walk(paths[0])
+    assert [s.status for s in summaries] == [WalkStatus.REACHED, WalkStatus.REACHED]
+    assert [s.index for s in summaries] == [1, 2] and summaries[0].method == "cm"
+    assert load_summaries(paths) == summaries  # the records hold what the walks returned
+    record = WalkRecord.from_npz(paths[0])
     n = len(record.t_s)
     assert record.commanded.shape == record.measured.shape == (n, 12)
     assert record.base_pose.shape == (n, 6)
     assert record.cycle_start.tolist() == list(range(0, n, 240))  # whole cycles of 240
     assert np.abs(record.measured - record.commanded).max() < 0.05  # the motors track
-    assert record.summary["T_paced_s"] == pytest.approx(
-        record.summary["sim_time_s"] + record.summary["compute_s"], abs=1e-3
+    assert record.summary.T_paced_s == pytest.approx(
+        record.summary.sim_time_s + record.summary.compute_s, abs=1e-3
     )
     # Two trials differ; the same trial again is identical (timings aside).
-    first, second = load_walk(paths[0]), load_walk(paths[1])
+    first, second = WalkRecord.from_npz(paths[0]), WalkRecord.from_npz(paths[1])
     assert not np.allclose(first.base_pose[:, :2], second.base_pose[:, :2][: len(first.t_s)])
     again = run_walks(cfg, "cm", "trials", urdf, [tmp_path / "b1.npz", tmp_path / "b2.npz"])
-    np.testing.assert_array_equal(load_walk(tmp_path / "b1.npz").measured, first.measured)
+    np.testing.assert_array_equal(WalkRecord.from_npz(tmp_path / "b1.npz").measured, first.measured)
     timing = {"T_s", "compute_s", "physics_s", "other_s", "T_paced_s", "plan_ms_median"}
-    strip = [{k: v for k, v in s.items() if k not in timing} for s in (summaries[0], again[0])]
+    strip = [
+        {k: v for k, v in s.to_dict().items() if k not in timing} for s in (summaries[0], again[0])
+    ]
     assert strip[0] == strip[1]
+    # The summary's JSON keeps the metadata first, then the walk's figures.
+    assert list(summaries[0].to_dict())[:6] == [
+        "method",
+        "epochs",
+        "set",
+        "index",
+        "perturbation",
+        "status",
+    ]
 
 
 def test_a_damaged_walk_record_is_one_line(tmp_path: Path) -> None:
     bad = tmp_path / "w.npz"
     bad.write_bytes(b"garbage")
     with pytest.raises(WalkRecordError, match=r"w.npz: not a readable walk record"):
-        load_walk(bad)
+        WalkRecord.from_npz(bad)
     with pytest.raises(WalkRecordError, match=r"no such walk record"):
-        load_walk(tmp_path / "none.npz")
+        WalkRecord.from_npz(tmp_path / "none.npz")
+    n = 3
+    arrays = {
+        "format": np.array("paperrepro.walk/1"),
+        "summary": np.array("{}"),
+        "t_s": np.arange(1, n + 1) / 60.0,
+        "base_pose": np.zeros((n, 6)),
+        "commanded": np.zeros((n, 12)),
+        "measured": np.zeros((n, 12)),
+        "cycle_start": np.zeros(1, int),
+        "cycle_compute_s": np.zeros(1),
+        "rpy0": np.zeros(3),
+    }
+    cases = {
+        "not a walk record: format='paperrepro.run/1': expected 'paperrepro.walk/1'": {
+            **arrays,
+            "format": np.array("paperrepro.run/1"),
+        },
+        "measured has shape (3, 11): expected (3, 12)": {
+            **arrays,
+            "measured": np.zeros((n, 11)),
+        },
+        "summary is not a JSON object": {**arrays, "summary": np.array("[1, 2")},
+        "summary lacks ['status',": arrays,
+    }
+    for expected, raw in cases.items():
+        save_npz(bad, **raw)
+        with pytest.raises(WalkRecordError) as info:
+            WalkRecord.from_npz(bad)
+        message = str(info.value)
+        assert message.startswith(f"{bad}: ") and expected in message and "\n" not in message
 
 
 def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path: Path) -> None:
@@ -109,7 +152,7 @@ def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path
     urdf = tiny_results / "robot" / "robot.urdf"
     start, goal = np.array([0.0, 0.0]), np.array([0.0, -0.25])
     result = perturbed_walk(cfg, robot, policy, urdf, start, goal, None)
-    assert result.status in STATUSES and result.cycles
+    assert result.status in set(WalkStatus) and result.cycles
     for cycle in result.cycles:  # each cycle's targets are the models' output for its (S, G)
         expected = policy.models.cycle(cycle.start.base_pos[:2], result.goal)
         np.testing.assert_array_equal(cycle.command.targets, expected)
@@ -121,8 +164,10 @@ def test_pm_walks_a_real_robot_with_the_tiny_models(tiny_results: Path, tmp_path
 def test_walk_command_pm_with_a_missing_model_is_one_line(tmp_path: Path) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "paperrepro.walk", "method=pm", f"models={tmp_path}"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 2
     last = run.stderr.strip().splitlines()[-1]
     assert last.startswith("paperrepro.walk: joint 0 (leg1_coxa): no model file ")
@@ -131,11 +176,21 @@ def test_walk_command_pm_with_a_missing_model_is_one_line(tmp_path: Path) -> Non
 
 def test_walk_command_pm_prints_the_walks_json(tiny_results: Path) -> None:
     run = subprocess.run(
-        [sys.executable, "-m", "paperrepro.walk", "method=pm", "profile=tiny", "epochs=4",
-         f"models={tiny_results / 'models'}", "trial=1"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "paperrepro.walk",
+            "method=pm",
+            "profile=tiny",
+            "epochs=4",
+            f"models={tiny_results / 'models'}",
+            "trial=1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     summary = json.loads(run.stdout.strip().splitlines()[-1])
     assert summary["method"] == "pm" and summary["epochs"] == 4
-    assert summary["status"] in STATUSES and summary["cycles"] >= 1
+    assert summary["status"] in set(WalkStatus) and summary["cycles"] >= 1

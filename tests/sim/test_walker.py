@@ -6,6 +6,7 @@ import itertools
 import json
 import subprocess
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -15,9 +16,21 @@ from paperrepro.apps.campaign import run_pairs, summarise
 from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
 from paperrepro.experiments.pairs import random_pairs, start_goal
+from paperrepro.sim.walker import WalkStatus, WalkSummary
 
-KEYS = {"status", "D_m", "T_s", "sim_time_s", "cycles", "plan_ms_median", "roll_min", "roll_max",
-        "pitch_min", "pitch_max", "cop_inside_fraction"}  # fmt: skip
+KEYS = {
+    "status",
+    "D_m",
+    "T_s",
+    "sim_time_s",
+    "cycles",
+    "plan_ms_median",
+    "roll_min",
+    "roll_max",
+    "pitch_min",
+    "pitch_max",
+    "cop_inside_fraction",
+}
 
 
 def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
@@ -27,16 +40,19 @@ def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
 def test_the_papers_walk_reaches_the_goal_upright(tmp_path: Path) -> None:
     result = walk(tmp_path)
     s = result.summary()
-    assert s["status"] == "reached" and s["D_m"] < 0.15
-    assert max(abs(s[k]) for k in ("roll_min", "roll_max", "pitch_min", "pitch_max")) < 0.1
-    assert s["cop_inside_fraction"] >= 0.99
+    assert s.status is WalkStatus.REACHED and s.D_m < 0.15
+    assert max(abs(v) for v in (s.roll_min, s.roll_max, s.pitch_min, s.pitch_max)) < 0.1
+    assert s.cop_inside_fraction >= 0.99
     # Progress every cycle, and the planner's footholds where the feet really went.
     left = [np.hypot(*(c.start.base_pos[:2] - result.goal)) for c in result.cycles]
     assert all(b < a - 0.05 for a, b in itertools.pairwise(left))
     for record in result.cycles:
         assert not record.execution.fell and not record.execution.other_contact.any()
-    assert s["sim_time_s"] == pytest.approx(4.0 * s["cycles"])
-    assert KEYS <= set(s)
+    assert s.sim_time_s == pytest.approx(4.0 * s.cycles)
+    assert KEYS <= set(s.to_dict())
+    # The summary's JSON reads back as the same summary, and its text is the plain values'.
+    assert WalkSummary.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+    assert json.loads(json.dumps(s.to_dict()))["status"] == "reached"
 
 
 def test_walks_are_deterministic(tmp_path: Path) -> None:
@@ -60,15 +76,18 @@ def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
 def test_pd_torque_actuator_walks_and_tilts_more(tmp_path: Path) -> None:
     stiff = walk(tmp_path).summary()
     soft = walk(tmp_path, ["sim.actuator=pd_torque", "sim.physics_hz=240"]).summary()
-    assert soft["status"] == "reached"
-    assert abs(soft["pitch_min"]) > abs(stiff["pitch_min"])
+    assert soft.status == "reached"
+    assert abs(soft.pitch_min) > abs(stiff.pitch_min)
 
 
 def test_walk_command_prints_json_last(tmp_path: Path) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "paperrepro.walk", "method=cm", "start=[0,0]", "goal=[0,-0.25]"],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert run.returncode == 0, run.stderr
     figures = json.loads(run.stdout.strip().splitlines()[-1])
     assert figures["status"] == "reached" and KEYS <= set(figures)
@@ -87,8 +106,11 @@ def test_walk_command_prints_json_last(tmp_path: Path) -> None:
 def test_walk_command_bad_input_is_one_line(tmp_path: Path, args, expected) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "paperrepro.walk", *args],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
     assert run.returncode == 2
     lines = [line for line in run.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and expected in lines[0]
@@ -109,3 +131,26 @@ def test_campaign_of_two_walks(tmp_path: Path) -> None:
     summary = summarise(walks)
     assert summary["walks"] == 2 and summary["reached"] == 2
     assert summary["cop_inside_fraction_min"] >= 0.99
+
+
+def summary_dict(**changes) -> dict:
+    """A walk summary's JSON object, as a record stores it."""
+    figures = dict.fromkeys(f.name for f in fields(WalkSummary))
+    figures.update(status="reached", reason="", start=[0.0, 0.0], goal=[0.0, -0.25])
+    figures.update(final=[0.0, -0.2], cycles=3)
+    return {**figures, **changes}
+
+
+def test_summary_reads_back_its_json_and_refuses_other_keys() -> None:
+    summary = WalkSummary.from_dict(summary_dict(D_m=0.05))
+    assert summary.status is WalkStatus.REACHED
+    assert summary.goal == (0.0, -0.25) and summary.D_m == 0.05
+    assert list(summary.to_dict()) == [f.name for f in fields(WalkSummary)]
+    assert WalkSummary.from_dict(summary.to_dict()) == summary
+    with pytest.raises(ValueError, match=r"lacks \['D_m'\] and has unknown keys \['D_cm'\]"):
+        data = summary_dict(D_cm=5.0)
+        del data["D_m"]
+        WalkSummary.from_dict(data)
+    with pytest.raises(ValueError, match=r"^status='arrived': expected one of \['reached', "):
+        WalkSummary.from_dict(summary_dict(status="arrived"))
+    assert [s.value for s in WalkStatus] == ["reached", "time_limit", "fell", "failed"]

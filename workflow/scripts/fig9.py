@@ -9,11 +9,11 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.report.figures import fig9_joint_trajectories  # noqa: E402
-from paperrepro.sim.records import load_walk  # noqa: E402
+from paperrepro.sim.records import WalkRecord  # noqa: E402
 
 fig9_joint_trajectories(
-    load_walk(snakemake.input.cm),
-    load_walk(snakemake.input.pm),
+    WalkRecord.from_npz(snakemake.input.cm),
+    WalkRecord.from_npz(snakemake.input.pm),
     snakemake.params.control_rate_hz,
     snakemake.output.figure,
     snakemake.params.dpi,

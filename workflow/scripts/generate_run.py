@@ -10,7 +10,6 @@ sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import DatagenConfig, WalkSetup, build  # noqa: E402
 from paperrepro.experiments.datagen import generate_run  # noqa: E402
-from paperrepro.io import save_npz  # noqa: E402
 
 run = int(snakemake.wildcards.run)
 record = generate_run(
@@ -19,5 +18,5 @@ record = generate_run(
     run,
     snakemake.input.urdf,
 )
-print(f"run {run}: {record['status']}: {record['reason']}", file=sys.stderr)
-save_npz(snakemake.output.run, **record)
+print(f"run {run}: {record.status}: {record.reason}", file=sys.stderr)
+record.to_npz(snakemake.output.run)

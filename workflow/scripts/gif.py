@@ -9,12 +9,12 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.report.animation import walk_gif  # noqa: E402
-from paperrepro.sim.records import load_walk  # noqa: E402
+from paperrepro.sim.records import WalkRecord  # noqa: E402
 
 p = snakemake.params
 frames = walk_gif(
     snakemake.input.urdf,
-    load_walk(snakemake.input.walk),
+    WalkRecord.from_npz(snakemake.input.walk),
     p.control_rate_hz,
     snakemake.output.gif,
     fps=p.fps,

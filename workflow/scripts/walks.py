@@ -25,5 +25,5 @@ summaries = run_walks(
     epochs=snakemake.params.epochs,
     log=lambda line: print(line, file=sys.stderr, flush=True),
 )
-reached = sum(s["status"] == "reached" for s in summaries)
+reached = sum(s.status == "reached" for s in summaries)
 print(f"{reached}/{len(summaries)} walks reached the goal", file=sys.stderr)

@@ -29,7 +29,7 @@ def _walk_pair(args: tuple[list[str], list[float], list[float]]) -> dict:
     cfg = compose(overrides)
     with tempfile.TemporaryDirectory(prefix="paperrepro-campaign-") as tmp:
         result = walk_once(WalkOptions("cm", tuple(start), tuple(goal), False), cfg, Path(tmp))
-    return result.summary()
+    return result.summary().to_dict()
 
 
 def run_pairs(overrides: Sequence[str], pairs: np.ndarray, processes: int = 2) -> list[dict]:

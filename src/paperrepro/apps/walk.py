@@ -130,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     print(f"walk: {result.status}: {result.reason}", file=sys.stderr)
     meta = {"method": options.method, "epochs": options.epochs if options.method == "pm" else None}
-    print(json.dumps({**meta, **result.summary()}))
+    print(json.dumps({**meta, **result.summary().to_dict()}))
     return 0
 
 

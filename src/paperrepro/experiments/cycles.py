@@ -17,57 +17,59 @@ from pathlib import Path
 import numpy as np
 
 from paperrepro import paper
-from paperrepro.io import load_npz
+from paperrepro.experiments.datagen import RunRecord
 from paperrepro.learning.dataset import DatasetError
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.robot.model import N_JOINTS
+from paperrepro.sim.walker import WalkStatus
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
-REQUIRED = ("cycle", "S", "G", "targets", "steps", "status", "reason", "run")
-KEPT_STATUSES = ("reached", "time_limit")
+KEPT_STATUSES = (WalkStatus.REACHED, WalkStatus.TIME_LIMIT)
 
 
-def load_run(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Read and check one ``runs/{run}.npz``."""
-    path = Path(path)
-    record = load_npz(path, DatasetError, "run file")
-    missing = [k for k in REQUIRED if k not in record]
-    if missing:
-        raise DatasetError(f"{path}: run file lacks {missing}: expected a generate_run record")
-    n = len(record["cycle"])
-    targets = record["targets"]
-    if targets.ndim != 3 or targets.shape[0] != n or targets.shape[2] != N_JOINTS:
-        raise DatasetError(
-            f"{path}: targets has shape {targets.shape}: expected ({n}, samples, {N_JOINTS})"
-        )
-    if record["S"].shape != (n, 3) or record["G"].shape != (n, 2) or record["steps"].shape != (n,):
-        raise DatasetError(f"{path}: S, G or steps do not have one row per iteration ({n})")
-    return record
-
-
-def cycles_of(record: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, Counter]:
+def cycles_of(record: RunRecord) -> tuple[np.ndarray, np.ndarray, Counter]:
     """The complete cycles of one run: X ``(m, 4)``, Y ``(m, 240, 12)``, and drop reasons."""
     drops: Counter = Counter()
-    status = str(record["status"])
-    per_step = record["targets"].shape[1]
+    status = record.status
+    per_step = record.targets.shape[1]
     xs, ys = [], []
-    for c in np.unique(record["cycle"]):
-        rows = np.flatnonzero(record["cycle"] == c)
-        steps = int(record["steps"][rows].sum())
+    for c in np.unique(record.cycle):
+        rows = np.flatnonzero(record.cycle == c)
+        steps = int(record.steps[rows].sum())
         if status not in KEPT_STATUSES:
-            drops[f"run {status}"] += 1
+            drops[f"run {status.value}"] += 1
         elif len(rows) != ITERATIONS_PER_CYCLE or steps < ITERATIONS_PER_CYCLE * per_step:
             drops[f"fewer than {ITERATIONS_PER_CYCLE * per_step} steps"] += 1
-        elif not np.all(np.isfinite(record["targets"][rows])):
+        elif not np.all(np.isfinite(record.targets[rows])):
             drops["non-finite targets"] += 1
         else:
             first = rows[0]
-            xs.append(np.r_[record["S"][first, :2], record["G"][first]])
-            ys.append(record["targets"][rows].reshape(-1, N_JOINTS))
+            xs.append(np.r_[record.S[first, :2], record.G[first]])
+            ys.append(record.targets[rows].reshape(-1, N_JOINTS))
     samples = ITERATIONS_PER_CYCLE * per_step
     x = np.array(xs).reshape(-1, 4)
     y = np.array(ys).reshape(-1, samples, N_JOINTS)
     return x, y, drops
+
+
+def load_runs(paths: Sequence[str | os.PathLike[str]]) -> list[RunRecord]:
+    """Read every ``runs/{run}.npz``, checking that each holds the run its file name says and
+    that no run comes twice (a copied run file would otherwise count twice, and the run it
+    replaced go unnoticed)."""
+    records: list[RunRecord] = []
+    seen: dict[int, Path] = {}
+    for path in map(Path, paths):
+        record = RunRecord.from_npz(path)
+        if path.name != f"{record.run}.npz":
+            raise DatasetError(
+                f"{path}: run={record.run}: expected run {path.stem} as its file name says "
+                f"(runs/{{run}}.npz; a copied or renamed run file?)"
+            )
+        if record.run in seen:
+            raise DatasetError(f"{path}: run={record.run}: already given as {seen[record.run]}")
+        seen[record.run] = path
+        records.append(record)
+    return records
 
 
 def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -76,10 +78,9 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[np.ndarray, np.ndarr
     statuses: Counter = Counter()
     drops: Counter = Counter()
     iterations = 0
-    for path in paths:
-        record = load_run(path)
-        statuses[str(record["status"])] += 1
-        iterations += len(record["cycle"])
+    for record in load_runs(paths):
+        statuses[record.status.value] += 1
+        iterations += len(record.cycle)
         x, y, dropped = cycles_of(record)
         xs.append(x)
         ys.append(y)

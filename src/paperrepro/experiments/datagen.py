@@ -11,21 +11,43 @@ from __future__ import annotations
 
 import itertools
 import os
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from paperrepro.config import DatagenConfig, WalkSetup
 from paperrepro.experiments.pairs import start_goal
+from paperrepro.io import load_npz, save_npz
+from paperrepro.learning.dataset import DatasetError
 from paperrepro.paper import SAMPLES_PER_ITERATION
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
 from paperrepro.planning.zmp import signed_margin, support_polygon
+from paperrepro.robot.model import N_JOINTS
 from paperrepro.robot.stance import Robot
 from paperrepro.sim.policies import PlannerPolicy
-from paperrepro.sim.walker import WalkResult, walk
+from paperrepro.sim.walker import WalkResult, WalkStatus, walk
 from paperrepro.sim.world import World
 
-RUN_FORMAT = 1  # bump when the fields below change
+RUN_FORMAT = 1  # bump when RunRecord's fields change
 TIMING_FIELDS = ("plan_s", "wall_s")  # wall-clock measurements: the only fields that vary
+ITERATION_FIELDS = (
+    "cycle",
+    "S",
+    "G",
+    "targets",
+    "measured",
+    "steps",
+    "qp_solved",
+    "qp_pruned",
+    "qp_infeasible",
+    "cost",
+    "plan_s",
+    "zmp_margin_min",
+    "stride",
+    "shift",
+)
+RUN_FIELDS = ("run", "start", "goal", "status", "reason", "D_m", "sim_time_s", "wall_s")
 
 
 def run_start_goal(
@@ -49,60 +71,162 @@ def _zmp_margins(plan) -> np.ndarray:
     return margins.reshape(ITERATIONS_PER_CYCLE, per_step).min(axis=1)
 
 
-def record(setup: WalkSetup, run: int, result: WalkResult) -> dict[str, np.ndarray]:
-    """The arrays of a run's ``.npz`` (see the module docstring)."""
-    per_step = SAMPLES_PER_ITERATION
-    rows: dict[str, list] = {k: [] for k in (
-        "cycle", "S", "G", "targets", "measured", "steps", "qp_solved", "qp_pruned",
-        "qp_infeasible", "cost", "plan_s", "zmp_margin_min", "stride", "shift",
-    )}  # fmt: skip
-    for c, cycle in enumerate(result.cycles):
-        plan, execution = cycle.command.plan, cycle.execution
-        margins = _zmp_margins(plan)
-        measured = np.full((len(plan.joint_targets), 12), np.nan)
-        measured[: execution.samples] = execution.joints
-        for k in range(ITERATIONS_PER_CYCLE):
-            first = k * per_step
-            done = int(np.clip(execution.samples - first, 0, per_step))
-            if k == 0:
-                pose = np.r_[cycle.start.base_pos[:2], cycle.start.base_rpy[2]]
-            else:  # the previous iteration ran to its end
-                pose = execution.base_pose[first - 1, [0, 1, 5]]
-            rows["cycle"].append(c)
-            rows["S"].append(pose)
-            rows["G"].append(result.goal)
-            rows["targets"].append(plan.joint_targets[first : first + per_step])
-            rows["measured"].append(measured[first : first + per_step])
-            rows["steps"].append(done)
-            rows["qp_solved"].append(plan.certificate.solved)
-            rows["qp_pruned"].append(plan.certificate.pruned)
-            rows["qp_infeasible"].append(plan.certificate.infeasible)
-            rows["cost"].append(plan.com_solution.cost)
-            rows["plan_s"].append(plan.plan_s)
-            rows["zmp_margin_min"].append(margins[k])
-            rows["stride"].append(plan.candidate.stride)
-            rows["shift"].append(plan.candidate.shift)
-            if done < per_step:
-                break  # the walk stopped inside this iteration
-    shapes = {"S": (0, 3), "G": (0, 2), "targets": (0, per_step, 12), "measured": (0, per_step, 12)}
-    arrays = {k: np.array(v) if v else np.zeros(shapes.get(k, (0,))) for k, v in rows.items()}
-    return {
-        **arrays,
-        "format": np.array(RUN_FORMAT),
-        "run": np.array(run),
-        "start": result.start,
-        "goal": result.goal,
-        "status": np.array(result.status),
-        "reason": np.array(result.reason),
-        "D_m": np.array(result.distance_m),
-        "sim_time_s": np.array(result.sim_time_s),
-        "wall_s": np.array(result.wall_s),
-    }
+@dataclass(frozen=True, eq=False)
+class RunRecord:
+    """One data-generation run, ``runs/{run}.npz``: ``k`` iterations (leg steps) of
+    ``SAMPLES_PER_ITERATION`` control samples each.
+
+    Per iteration: ``cycle (k,)`` the cycle it belongs to, ``S (k, 3)`` the pose at its start
+    read from the simulator (x, y in m, yaw in rad), ``G (k, 2)`` the goal (m), ``targets`` and
+    ``measured (k, 60, 12)`` the joint targets and measured angles (rad; NaN past the samples
+    executed), ``steps (k,)`` the samples executed, the planner's ``qp_solved``, ``qp_pruned``
+    and ``qp_infeasible (k,)`` QP counts, ``cost (k,)`` its COM cost, ``plan_s (k,)`` its
+    planning time (s), ``zmp_margin_min (k,)`` the smallest planned-ZMP margin (m), and the
+    chosen ``stride`` and ``shift (k,)``. Per run: ``run``, ``start`` and ``goal (2,)`` (m),
+    ``status`` and ``reason``, ``D_m`` (m), ``sim_time_s`` and ``wall_s`` (s). Its ``format``
+    array is :data:`RUN_FORMAT`.
+    """
+
+    cycle: np.ndarray
+    S: np.ndarray
+    G: np.ndarray
+    targets: np.ndarray
+    measured: np.ndarray
+    steps: np.ndarray
+    qp_solved: np.ndarray
+    qp_pruned: np.ndarray
+    qp_infeasible: np.ndarray
+    cost: np.ndarray
+    plan_s: np.ndarray
+    zmp_margin_min: np.ndarray
+    stride: np.ndarray
+    shift: np.ndarray
+    run: int
+    start: np.ndarray
+    goal: np.ndarray
+    status: WalkStatus
+    reason: str
+    D_m: float
+    sim_time_s: float
+    wall_s: float
+
+    @classmethod
+    def of(cls, run: int, result: WalkResult) -> RunRecord:
+        """The record of run ``run``, walked as ``result`` by the planner policy."""
+        per_step = SAMPLES_PER_ITERATION
+        rows: dict[str, list] = {k: [] for k in ITERATION_FIELDS}
+        for c, cycle in enumerate(result.cycles):
+            plan, execution = cycle.command.plan, cycle.execution
+            margins = _zmp_margins(plan)
+            measured = np.full((len(plan.joint_targets), 12), np.nan)
+            measured[: execution.samples] = execution.joints
+            for k in range(ITERATIONS_PER_CYCLE):
+                first = k * per_step
+                done = int(np.clip(execution.samples - first, 0, per_step))
+                if k == 0:
+                    pose = np.r_[cycle.start.base_pos[:2], cycle.start.base_rpy[2]]
+                else:  # the previous iteration ran to its end
+                    pose = execution.base_pose[first - 1, [0, 1, 5]]
+                rows["cycle"].append(c)
+                rows["S"].append(pose)
+                rows["G"].append(result.goal)
+                rows["targets"].append(plan.joint_targets[first : first + per_step])
+                rows["measured"].append(measured[first : first + per_step])
+                rows["steps"].append(done)
+                rows["qp_solved"].append(plan.certificate.solved)
+                rows["qp_pruned"].append(plan.certificate.pruned)
+                rows["qp_infeasible"].append(plan.certificate.infeasible)
+                rows["cost"].append(plan.com_solution.cost)
+                rows["plan_s"].append(plan.plan_s)
+                rows["zmp_margin_min"].append(margins[k])
+                rows["stride"].append(plan.candidate.stride)
+                rows["shift"].append(plan.candidate.shift)
+                if done < per_step:
+                    break  # the walk stopped inside this iteration
+        shapes = {
+            "S": (0, 3),
+            "G": (0, 2),
+            "targets": (0, per_step, 12),
+            "measured": (0, per_step, 12),
+        }
+        arrays = {k: np.array(v) if v else np.zeros(shapes.get(k, (0,))) for k, v in rows.items()}
+        return cls(
+            **arrays,
+            run=run,
+            start=result.start,
+            goal=result.goal,
+            status=result.status,
+            reason=result.reason,
+            D_m=result.distance_m,
+            sim_time_s=result.sim_time_s,
+            wall_s=result.wall_s,
+        )
+
+    def npz_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of the run's ``.npz``, as :meth:`to_npz` writes them."""
+        return {
+            **{k: getattr(self, k) for k in ITERATION_FIELDS},
+            "format": np.array(RUN_FORMAT),
+            "run": np.array(self.run),
+            "start": self.start,
+            "goal": self.goal,
+            "status": np.array(self.status.value),
+            "reason": np.array(self.reason),
+            "D_m": np.array(self.D_m),
+            "sim_time_s": np.array(self.sim_time_s),
+            "wall_s": np.array(self.wall_s),
+        }
+
+    def to_npz(self, path: str | os.PathLike[str]) -> None:
+        """Write the record atomically to ``path``."""
+        save_npz(path, **self.npz_arrays())
+
+    @classmethod
+    def from_npz(cls, path: str | os.PathLike[str]) -> RunRecord:
+        """Read and check ``runs/{run}.npz``; :class:`DatasetError` in one line naming it."""
+        path = Path(path)
+        raw = load_npz(path, DatasetError, "run file", tag=RUN_FORMAT)
+        missing = [k for k in (*ITERATION_FIELDS, *RUN_FIELDS) if k not in raw]
+        if missing:
+            raise DatasetError(f"{path}: run file lacks {missing}: expected a generate_run record")
+        n = len(raw["cycle"])
+        targets = raw["targets"]
+        if targets.ndim != 3 or targets.shape[0] != n or targets.shape[2] != N_JOINTS:
+            raise DatasetError(
+                f"{path}: targets has shape {targets.shape}: expected ({n}, samples, {N_JOINTS})"
+            )
+        expected = {k: (n,) for k in ITERATION_FIELDS} | {
+            "S": (n, 3),
+            "G": (n, 2),
+            "targets": targets.shape,
+            "measured": targets.shape,
+        }
+        for k, want in expected.items():
+            if raw[k].shape != want:
+                raise DatasetError(
+                    f"{path}: {k} has shape {raw[k].shape}: expected {want}, one row per iteration"
+                )
+        status = str(raw["status"])
+        if status not in set(WalkStatus):
+            raise DatasetError(
+                f"{path}: status={status!r}: expected one of {[s.value for s in WalkStatus]}"
+            )
+        return cls(
+            **{k: raw[k] for k in ITERATION_FIELDS},
+            run=int(raw["run"]),
+            start=raw["start"],
+            goal=raw["goal"],
+            status=WalkStatus(status),
+            reason=str(raw["reason"]),
+            D_m=float(raw["D_m"]),
+            sim_time_s=float(raw["sim_time_s"]),
+            wall_s=float(raw["wall_s"]),
+        )
 
 
 def generate_run(
     setup: WalkSetup, datagen: DatagenConfig, run: int, urdf_path: str | os.PathLike[str]
-) -> dict:
+) -> RunRecord:
     """Walk run ``run`` in a fresh world and return its record.
 
     A walk that falls, fails to plan or runs out of time is a record with that status and
@@ -114,4 +238,4 @@ def generate_run(
     with World(setup.sim, robot, urdf_path, rate) as world:
         policy = PlannerPolicy(CrawlPlanner(setup.planner, robot, setup.sim.gravity))
         result = walk(world, policy, setup.eval, start, goal, robot.stance.angles)
-    return record(setup, run, result)
+    return RunRecord.of(run, result)

@@ -31,7 +31,7 @@ from paperrepro.learning.joint_models import choose_folds, load_joint_models
 from paperrepro.planning.planner import CrawlPlanner
 from paperrepro.robot.stance import Robot
 from paperrepro.sim.policies import ModelPolicy, PlannerPolicy
-from paperrepro.sim.records import save_walk
+from paperrepro.sim.records import RecordSummary, WalkRecord
 from paperrepro.sim.walker import CycleCommand, Policy, WalkResult, walk
 from paperrepro.sim.world import Measurement, World
 
@@ -152,7 +152,7 @@ def run_walks(
     models_dir: str | os.PathLike[str] | None = None,
     epochs: int | None = None,
     log: Callable[[str], None] = lambda line: None,
-) -> list[dict]:
+) -> list[RecordSummary]:
     """Walk every trial (or held-out pair) of ``walk_set``, writing walk ``k`` to ``outputs[k]``.
 
     Trials walk ``eval.start`` -> ``eval.goal``; ``len(outputs)`` must equal ``eval.trials`` or
@@ -174,13 +174,21 @@ def run_walks(
     for k, (path, (start, goal)) in enumerate(zip(outputs, pairs, strict=True)):
         pert = perturbation(setup.eval, walk_set, k)
         result = perturbed_walk(setup, robot, policy, urdf, start, goal, pert)
-        meta = {"method": method, "epochs": epochs, "set": walk_set, "index": k + 1,
-                "perturbation": pert.describe()}  # fmt: skip
-        summary = save_walk(path, result, rate, meta)
+        record = WalkRecord.of(
+            result,
+            rate,
+            method=method,
+            epochs=epochs,
+            set=walk_set,
+            index=k + 1,
+            perturbation=pert.describe(),
+        )
+        record.to_npz(path)
+        summary = record.summary
         summaries.append(summary)
         log(
-            f"{method} {walk_set} {k + 1}/{len(pairs)}: {summary['status']}, "
-            f"D {100 * summary['D_m']:.2f} cm, T {summary['T_s']:.2f} s wall, "
-            f"{summary['cycles']} cycles"
+            f"{method} {walk_set} {k + 1}/{len(pairs)}: {summary.status}, "
+            f"D {100 * summary.D_m:.2f} cm, T {summary.T_s:.2f} s wall, "
+            f"{summary.cycles} cycles"
         )
     return summaries

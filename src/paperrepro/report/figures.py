@@ -58,8 +58,13 @@ def fig3_joint_trajectories(
         f"Figure 3: joint trajectories of the data, walk ({start[0]:g}, {start[1]:g}) -> "
         f"({goal[0]:g}, {goal[1]:g}) m"
     )
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=3,
-               bbox_to_anchor=(0.5, 0.955), frameon=False)  # fmt: skip
+    fig.legend(
+        *axes[0].get_legend_handles_labels(),
+        loc="upper center",
+        ncol=3,
+        bbox_to_anchor=(0.5, 0.955),
+        frameon=False,
+    )
     save_figure(fig, path, dpi)
 
 
@@ -78,11 +83,21 @@ def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
     overall, spread = rmse_overall(rmse)
     ax.plot(epochs, overall, color="k", lw=2.5, marker="o", label="all joints")
     ax.fill_between(epochs, overall - spread, overall + spread, color="k", alpha=0.15)
-    ax.axhline(paper.RMSE_SATURATION, color="tab:red", ls="--", lw=1,
-               label=f"paper: saturation {paper.RMSE_SATURATION}")  # fmt: skip
+    ax.axhline(
+        paper.RMSE_SATURATION,
+        color="tab:red",
+        ls="--",
+        lw=1,
+        label=f"paper: saturation {paper.RMSE_SATURATION}",
+    )
     if epochs.min() <= paper.BEST_EPOCHS <= epochs.max():
-        ax.axvline(paper.BEST_EPOCHS, color="tab:red", ls=":", lw=1,
-                   label=f"paper: {paper.BEST_EPOCHS} epochs")  # fmt: skip
+        ax.axvline(
+            paper.BEST_EPOCHS,
+            color="tab:red",
+            ls=":",
+            lw=1,
+            label=f"paper: {paper.BEST_EPOCHS} epochs",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("epochs")
@@ -261,7 +276,7 @@ def fig9_joint_trajectories(
     for k, kind in enumerate(JOINT_KINDS):
         axes[0, k].set_title(f"j{k + 1} ({kind})")
         axes[-1, k].set_xlabel("time (s)")
-    epochs = pm.summary.get("epochs")
+    epochs = pm.summary.epochs
     fig.suptitle(
         "Figure 9: joint angles in simulation, CM and PM"
         + (f" ({epochs} epochs)" if epochs is not None else "")

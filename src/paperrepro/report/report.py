@@ -224,37 +224,82 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
         "" if milestone_rule == "exact" else f"; {paper.BEST_EPOCHS} not among them"
     )
     rows = [
-        Comparison("Dataset: cycles", paper.CYCLES, cycles,
-                   f"from {runs} runs (paper {paper.RUNS}); {ds['cycles_dropped']} dropped"),
-        Comparison("Dataset: cycles per run", paper.CYCLES / paper.RUNS, cycles / runs,
-                   "derived: cycles / runs"),
-        Comparison("Fig. 6: held-out RMSE at saturation (rad)", paper.RMSE_SATURATION,
-                   float(rmse[-1]), rmse_note),
-        Comparison("Fig. 6: its sd over folds (rad)", paper.RMSE_SATURATION_SD, float(sd[-1]),
-                   f"ours at {last} epochs, sd over folds of the joints' mean"),
+        Comparison(
+            "Dataset: cycles",
+            paper.CYCLES,
+            cycles,
+            f"from {runs} runs (paper {paper.RUNS}); {ds['cycles_dropped']} dropped",
+        ),
+        Comparison(
+            "Dataset: cycles per run",
+            paper.CYCLES / paper.RUNS,
+            cycles / runs,
+            "derived: cycles / runs",
+        ),
+        Comparison(
+            "Fig. 6: held-out RMSE at saturation (rad)",
+            paper.RMSE_SATURATION,
+            float(rmse[-1]),
+            rmse_note,
+        ),
+        Comparison(
+            "Fig. 6: its sd over folds (rad)",
+            paper.RMSE_SATURATION_SD,
+            float(sd[-1]),
+            f"ours at {last} epochs, sd over folds of the joints' mean",
+        ),
         *_table5_means("cm", cm, str(cm["status"])),
         *_table5_means("pm", pm, f"PM at {inputs.table5_epochs} epochs, {pm['status']}"),
-        Comparison("Table 5: CM/PM ratio of mean T, paced", paper.CM_PM_T_RATIO,
-                   t_ratio(inputs.table5, "T_paced_s"), ratio_note),
-        Comparison("Table 5: CM/PM ratio of mean T, wall", paper.CM_PM_T_RATIO,
-                   t_ratio(inputs.table5, "T_wall_s"), WALL_NOTE, "reference"),
+        Comparison(
+            "Table 5: CM/PM ratio of mean T, paced",
+            paper.CM_PM_T_RATIO,
+            t_ratio(inputs.table5, "T_paced_s"),
+            ratio_note,
+        ),
+        Comparison(
+            "Table 5: CM/PM ratio of mean T, wall",
+            paper.CM_PM_T_RATIO,
+            t_ratio(inputs.table5, "T_wall_s"),
+            WALL_NOTE,
+            "reference",
+        ),
         *(
-            Comparison(f"Table 6: {c.replace('_', ' ')}, "
-                       f"{'largest' if c.endswith('max') else 'smallest'} of the trials (rad)",
-                       paper.TABLE6_EXTREMES[c], _float(ext[c]),
-                       f"PM trials ({ext['status']}), relative to the start orientation")
+            Comparison(
+                f"Table 6: {c.replace('_', ' ')}, "
+                f"{'largest' if c.endswith('max') else 'smallest'} of the trials (rad)",
+                paper.TABLE6_EXTREMES[c],
+                _float(ext[c]),
+                f"PM trials ({ext['status']}), relative to the start orientation",
+            )
             for c in paper.TABLE6_COLUMNS
         ),
-        Comparison("Fig. 7: best epochs (least mean D)", paper.FIG7_BEST_EPOCHS, fig7_epochs,
-                   milestone_note, milestone_rule),
-        Comparison("Fig. 7: mean D at the best epochs (cm)", paper.FIG7_BEST_D_CM,
-                   None if fig7_d_m is None else 100.0 * fig7_d_m,
-                   f"ours at {fig7_epochs} epochs"),
-        Comparison("Fig. 8: best epochs (least mean T paced)", paper.FIG8_BEST_EPOCHS,
-                   fig8_epochs, milestone_note, milestone_rule),
-        Comparison("Fig. 8: mean T paced at the best epochs (s)", paper.FIG8_BEST_T_S, fig8_t_s,
-                   f"ours at {fig8_epochs} epochs"),
-    ]  # fmt: skip
+        Comparison(
+            "Fig. 7: best epochs (least mean D)",
+            paper.FIG7_BEST_EPOCHS,
+            fig7_epochs,
+            milestone_note,
+            milestone_rule,
+        ),
+        Comparison(
+            "Fig. 7: mean D at the best epochs (cm)",
+            paper.FIG7_BEST_D_CM,
+            None if fig7_d_m is None else 100.0 * fig7_d_m,
+            f"ours at {fig7_epochs} epochs",
+        ),
+        Comparison(
+            "Fig. 8: best epochs (least mean T paced)",
+            paper.FIG8_BEST_EPOCHS,
+            fig8_epochs,
+            milestone_note,
+            milestone_rule,
+        ),
+        Comparison(
+            "Fig. 8: mean T paced at the best epochs (s)",
+            paper.FIG8_BEST_T_S,
+            fig8_t_s,
+            f"ours at {fig8_epochs} epochs",
+        ),
+    ]
     return rows
 
 
@@ -318,13 +363,13 @@ def build_report(inputs: ReportInputs) -> str:
     figs = inputs.figures
     ds = inputs.dataset
     by_status = ", ".join(f"{k} {v}" for k, v in dict(ds.get("runs_by_status", {})).items())
-    walk = inputs.cm_walks[0] if inputs.cm_walks else {}
-    start = np.asarray(walk.get("start", paper.EVAL_START), dtype=float)
-    offset = walk.get("perturbation", {}).get("start_offset_m")
+    walk = inputs.cm_walks[0] if inputs.cm_walks else None
+    start = np.asarray(walk.start if walk else paper.EVAL_START, dtype=float)
+    offset = walk.perturbation.get("start_offset_m") if walk else None
     nominal = np.round(start - np.asarray(offset), 4) + 0.0 if offset is not None else start
     route = (
         f"from ({nominal[0]:g}, {nominal[1]:g}) to "
-        f"{tuple(walk.get('goal', paper.EVAL_GOAL))} m"
+        f"{tuple(walk.goal if walk else paper.EVAL_GOAL)} m"
         + (", each trial's start offset by its seeded perturbation" if offset is not None else "")
     )
     milestone_groups = {"CM": inputs.cm_walks} | {

@@ -1,10 +1,9 @@
 """Tables 5 and 6 from walk summaries, as DataFrames, CSV and Markdown.
 
-A walk summary is the JSON object of a walk record (:mod:`paperrepro.sim.records`): the
-caller's ``method``, ``epochs``, ``set`` and ``index`` and the figures of
-:meth:`paperrepro.sim.walker.WalkResult.summary` (D in m, times in s, angles in rad). Any
-number may be None (a walk without cycles); it becomes NaN here, and means, extremes and
-ratios skip NaN.
+A walk summary is the :class:`paperrepro.sim.records.RecordSummary` of a walk record: the
+caller's ``method``, ``epochs``, ``set`` and ``index`` and the walk's figures (D in m, times in
+s, angles in rad), read as attributes, so a misspelt key is an error. Any number may be None
+(a walk without cycles); it becomes NaN here, and means, extremes and ratios skip NaN.
 """
 
 from __future__ import annotations
@@ -12,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -20,8 +20,11 @@ import pandas as pd
 from paperrepro import paper
 from paperrepro.io import write_text
 from paperrepro.robot.model import N_JOINTS
+from paperrepro.sim.records import RecordSummary
+from paperrepro.sim.walker import WalkStatus
 
-Summary = Mapping[str, Any]
+Summary = RecordSummary
+SUMMARY_FIELDS = frozenset(f.name for f in fields(RecordSummary))
 
 DIGITS = 4  # decimals kept in the tables (the paper prints 4)
 MISSING = "n/a"
@@ -51,8 +54,12 @@ TABLE6_KEYS = {
 
 
 def summary_values(summaries: Sequence[Summary], key: str) -> np.ndarray:
-    """``summaries[i][key]`` as floats ``(n,)``; None or a missing key gives NaN."""
-    return np.array([s.get(key) for s in summaries], dtype=float).reshape(len(summaries))
+    """The field ``key`` of each summary as floats ``(n,)``; None gives NaN."""
+    if key not in SUMMARY_FIELDS:
+        raise ValueError(
+            f"key={key!r}: expected a walk summary field, one of {sorted(SUMMARY_FIELDS)}"
+        )
+    return np.array([getattr(s, key) for s in summaries], dtype=float).reshape(len(summaries))
 
 
 def column_values(summaries: Sequence[Summary], column: str) -> np.ndarray:
@@ -127,7 +134,7 @@ def reached_label(statuses: Sequence[str]) -> str:
 def _check_method(summaries: Sequence[Summary], method: str, table: str) -> None:
     if not summaries:
         raise ValueError(f"{table}: no {method} walks given: expected one summary per trial")
-    wrong = sorted({str(s.get("method")) for s in summaries} - {method})
+    wrong = sorted({s.method for s in summaries} - {method})
     if wrong:
         raise ValueError(f"{table}: the {method} walks include method {wrong}: expected {method}")
 
@@ -147,7 +154,7 @@ def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
     _check_method(summaries, method, "table5")
     n = len(summaries)
     values = {col: column_values(summaries, col) for col in TABLE5_VALUES}
-    statuses = [str(s.get("status")) for s in summaries]
+    statuses = [s.status.value for s in summaries]
     trials = pd.DataFrame(
         {
             "method": method,
@@ -214,7 +221,7 @@ def table6(pm: Sequence[Summary]) -> pd.DataFrame:
     _check_method(pm, "pm", "table6")
     n = len(pm)
     values = {col: summary_values(pm, key) for col, key in TABLE6_KEYS.items()}
-    statuses = [str(s.get("status")) for s in pm]
+    statuses = [s.status.value for s in pm]
     trials = pd.DataFrame(
         {
             "trial": pd.Series(range(1, n + 1), dtype=object),
@@ -356,7 +363,7 @@ def walk_stats(summaries: Sequence[Summary]) -> dict[str, float]:
     }
     plan = summary_values(summaries, "plan_ms_median")
     plan = plan[np.isfinite(plan)]
-    reached = sum(s.get("status") == "reached" for s in summaries)
+    reached = sum(s.status == WalkStatus.REACHED for s in summaries)
     return {
         "walks": len(summaries),
         "reached": reached,

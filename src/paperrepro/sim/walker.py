@@ -11,9 +11,10 @@ the planner's or the IK's one-line reason).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from enum import StrEnum
+from typing import Any, Protocol, Self
 
 import numpy as np
 
@@ -22,7 +23,14 @@ from paperrepro.planning.planner import CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
 
-STATUSES = ("reached", "time_limit", "fell", "failed")
+
+class WalkStatus(StrEnum):
+    """How a walk ended; the value is the text its records hold."""
+
+    REACHED = "reached"
+    TIME_LIMIT = "time_limit"
+    FELL = "fell"
+    FAILED = "failed"
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,9 +56,78 @@ class CycleRecord:
     execution: Execution
 
 
+@dataclass(frozen=True)
+class WalkSummary:
+    """A walk's figures (:meth:`WalkResult.summary`): distances in m, times in s, angles in rad.
+
+    ``start``, ``goal`` and ``final`` are (x, y) m; ``D_m`` is D; ``T_s`` the wall time of the
+    walk loop, of which ``compute_s`` planning or inference, ``physics_s`` physics and
+    ``other_s`` the rest; ``T_paced_s`` the simulated time plus the compute; ``cycles`` the
+    cycles executed and ``plan_ms_median`` their median compute (ms). The roll and pitch
+    extremes are absolute and, ``*_rel_*``, relative to the start orientation;
+    ``cop_inside_fraction`` is the share of supported samples whose centre of pressure lay
+    inside the support polygon. The extremes, the median and the fraction are None for a walk
+    without cycles (or without support). Rounded as the JSON of the records holds them.
+    """
+
+    status: WalkStatus
+    reason: str
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    final: tuple[float, ...]
+    D_m: float
+    T_s: float
+    compute_s: float
+    physics_s: float
+    other_s: float
+    sim_time_s: float
+    T_paced_s: float
+    cycles: int
+    plan_ms_median: float | None
+    roll_min: float | None
+    roll_max: float | None
+    pitch_min: float | None
+    pitch_max: float | None
+    roll_rel_min: float | None
+    roll_rel_max: float | None
+    pitch_rel_min: float | None
+    pitch_rel_max: float | None
+    cop_inside_fraction: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of the summary, keys in field order."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["status"] = self.status.value
+        for name in _POINTS:
+            out[name] = list(out[name])
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Self:
+        """The summary of :meth:`to_dict`'s JSON object, or ValueError naming the missing or
+        unknown keys or the bad status."""
+        names = [f.name for f in fields(cls)]
+        missing = [k for k in names if k not in data]
+        extra = sorted(set(data) - set(names))
+        if missing or extra:
+            raise ValueError(f"summary lacks {missing} and has unknown keys {extra}")
+        values = dict(data)
+        if values["status"] not in set(WalkStatus):
+            raise ValueError(
+                f"status={values['status']!r}: expected one of {[s.value for s in WalkStatus]}"
+            )
+        values["status"] = WalkStatus(values["status"])
+        for name in _POINTS:
+            values[name] = tuple(values[name])
+        return cls(**values)
+
+
+_POINTS = ("start", "goal", "final")  # (x, y) m: tuples here, lists in JSON
+
+
 @dataclass(frozen=True, eq=False)
 class WalkResult:
-    status: str
+    status: WalkStatus
     reason: str
     start: np.ndarray  # (2,) m
     goal: np.ndarray  # (2,) m
@@ -86,11 +163,13 @@ class WalkResult:
         parts = [getattr(c.execution, name) for c in self.cycles]
         return np.concatenate(parts) if parts else np.zeros((0,))
 
-    def summary(self) -> dict:
-        """The walk's figures as plain JSON-able values."""
+    def summary(self) -> WalkSummary:
+        """The walk's figures, rounded as its records hold them."""
         pose = self.concatenated("base_pose")
-        stance = np.concatenate([c.command.stance[: c.execution.samples] for c in self.cycles]) \
-            if self.cycles else np.zeros((0, 4), dtype=bool)  # fmt: skip
+        if self.cycles:
+            stance = np.concatenate([c.command.stance[: c.execution.samples] for c in self.cycles])
+        else:
+            stance = np.zeros((0, 4), dtype=bool)
         supported = stance.sum(axis=1) >= 3 if stance.size else np.zeros(0, dtype=bool)
         inside = self.concatenated("cop_inside")
         plan_ms = [1e3 * c.command.compute_s for c in self.cycles]
@@ -102,33 +181,33 @@ class WalkResult:
                 return None
             return round(float(fn(pose[:, column] - (rpy0[column - 3] if relative else 0.0))), 5)
 
-        return {
-            "status": self.status,
-            "reason": self.reason,
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "final": [round(float(v), 5) for v in self.final],
-            "D_m": round(self.distance_m, 5),
-            "T_s": round(self.wall_s, 4),
-            "compute_s": round(self.compute_s, 4),
-            "physics_s": round(self.physics_s, 4),
-            "other_s": round(self.wall_s - self.compute_s - self.physics_s, 4),
-            "sim_time_s": round(self.sim_time_s, 4),
-            "T_paced_s": round(self.paced_s, 4),
-            "cycles": len(self.cycles),
-            "plan_ms_median": round(float(np.median(plan_ms)), 3) if plan_ms else None,
-            "roll_min": extreme(np.min, 3),
-            "roll_max": extreme(np.max, 3),
-            "pitch_min": extreme(np.min, 4),
-            "pitch_max": extreme(np.max, 4),
-            "roll_rel_min": extreme(np.min, 3, True),
-            "roll_rel_max": extreme(np.max, 3, True),
-            "pitch_rel_min": extreme(np.min, 4, True),
-            "pitch_rel_max": extreme(np.max, 4, True),
-            "cop_inside_fraction": (
+        return WalkSummary(
+            status=self.status,
+            reason=self.reason,
+            start=tuple(self.start.tolist()),
+            goal=tuple(self.goal.tolist()),
+            final=tuple(round(float(v), 5) for v in self.final),
+            D_m=round(self.distance_m, 5),
+            T_s=round(self.wall_s, 4),
+            compute_s=round(self.compute_s, 4),
+            physics_s=round(self.physics_s, 4),
+            other_s=round(self.wall_s - self.compute_s - self.physics_s, 4),
+            sim_time_s=round(self.sim_time_s, 4),
+            T_paced_s=round(self.paced_s, 4),
+            cycles=len(self.cycles),
+            plan_ms_median=round(float(np.median(plan_ms)), 3) if plan_ms else None,
+            roll_min=extreme(np.min, 3),
+            roll_max=extreme(np.max, 3),
+            pitch_min=extreme(np.min, 4),
+            pitch_max=extreme(np.max, 4),
+            roll_rel_min=extreme(np.min, 3, True),
+            roll_rel_max=extreme(np.max, 3, True),
+            pitch_rel_min=extreme(np.min, 4, True),
+            pitch_rel_max=extreme(np.max, 4, True),
+            cop_inside_fraction=(
                 round(float(inside[supported].mean()), 5) if supported.any() else None
             ),
-        }
+        )
 
 
 def walk(
@@ -148,16 +227,17 @@ def walk(
     state = world.reset(start, 0.0, initial_angles)
     t_begin, sim_begin = time.perf_counter(), state.sim_time_s
     cycles: list[CycleRecord] = []
-    status, reason = "time_limit", f"simulated time reached eval.time_limit={ev.time_limit:g} s"
+    status = WalkStatus.TIME_LIMIT
+    reason = f"simulated time reached eval.time_limit={ev.time_limit:g} s"
     while state.sim_time_s - sim_begin < ev.time_limit:
         left = float(np.hypot(*(goal - state.base_pos[:2])))
         if left < ev.stop_distance:
-            status, reason = "reached", f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m"
+            status, reason = WalkStatus.REACHED, f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m"
             break
         try:
             command = policy(state, goal)
         except (PlanningError, UnreachableError, JointLimitError) as exc:
-            status, reason = "failed", f"cycle {len(cycles) + 1}: {exc}"
+            status, reason = WalkStatus.FAILED, f"cycle {len(cycles) + 1}: {exc}"
             break
         execution = world.execute(command.targets, command.stance, ev.fall_angle, ev.fall_height)
         cycles.append(CycleRecord(state, command, execution))
@@ -171,7 +251,7 @@ def walk(
                 f"sim {state.sim_time_s - sim_begin:.0f} s"
             )
         if execution.fell:
-            status, reason = "fell", f"cycle {len(cycles)}: {execution.fall_reason}"
+            status, reason = WalkStatus.FELL, f"cycle {len(cycles)}: {execution.fall_reason}"
             break
     wall = time.perf_counter() - t_begin
     return WalkResult(
