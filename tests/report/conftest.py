@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from paperrepro.robot.model import N_JOINTS
-from paperrepro.sim.records import WalkRecord
+from paperrepro.sim.records import RecordSummary, WalkRecord
 
 
 def make_summary(
@@ -21,8 +21,8 @@ def make_summary(
     status: str = "reached",
     epochs: int | None = None,
     **changes,
-) -> dict:
-    """One walk summary as a walk record stores it (D in m, times in s, angles in rad)."""
+) -> RecordSummary:
+    """One walk summary as a walk record holds it (D in m, times in s, angles in rad)."""
     parts = (compute_s, physics_s, other_s)
     wall = None if None in parts else round(sum(parts), 4)
     paced = None if None in (sim_time_s, compute_s) else round(sim_time_s + compute_s, 4)
@@ -57,7 +57,7 @@ def make_summary(
         "cop_inside_fraction": 0.97,
     }
     summary.update(changes)
-    return summary
+    return RecordSummary.from_dict(summary)
 
 
 def make_record(method: str, n: int, samples_per_cycle: int = 240, epochs: int | None = None):

@@ -15,6 +15,7 @@ from paperrepro.report.tables import (
     markdown_table,
     mean_row,
     milestone_matrix,
+    summary_values,
     t_ratio,
     table5,
     table5_markdown,
@@ -184,8 +185,20 @@ def test_split_milestones_and_rmse_follow_the_workflows_order() -> None:
     with pytest.raises(ValueError, match="6 walks do not split into 4 milestones"):
         split_milestones(walks, 4)
     # joint-major: joint 0 at both milestones, then joint 1, ...
-    metrics = [{"folds": [{"test_rmse_rad": 10 * j + m + f / 10} for f in range(4)]}
-               for j in range(12) for m in range(2)]  # fmt: skip
+    metrics = [
+        {"folds": [{"test_rmse_rad": 10 * j + m + f / 10} for f in range(4)]}
+        for j in range(12)
+        for m in range(2)
+    ]
     rmse = rmse_by_milestone(metrics, 2)
     assert rmse.shape == (12, 2, 4)
     assert rmse[3, 1, 2] == pytest.approx(31.2)
+
+
+def test_a_misspelt_summary_key_is_an_error_not_a_nan_column(walks, summary) -> None:
+    cm, _ = walks
+    np.testing.assert_array_equal(summary_values(cm, "D_m"), [0.08, 0.10, 0.12])
+    with pytest.raises(ValueError, match=r"^key='D_cm': expected a walk summary field, one of"):
+        summary_values(cm, "D_cm")
+    with pytest.raises(ValueError, match=r"unknown keys \['d_m'\]"):
+        summary("cm", 0, d_m=0.1)
