@@ -55,6 +55,17 @@ def _not_writable(target: Path, exc: OSError) -> NotWritableError:
 _REFUSED = (errno.EACCES, errno.EPERM, errno.EROFS)
 
 
+@contextlib.contextmanager
+def _refusals_named(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Turn the file system's refusal to write ``path`` into :class:`NotWritableError`."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno in _REFUSED:
+            raise _not_writable(Path(path), exc) from None
+        raise
+
+
 def save_npz(path: str | os.PathLike[str], **arrays) -> None:
     """Write arrays to a compressed ``.npz`` at ``path`` atomically.
 
@@ -62,13 +73,8 @@ def save_npz(path: str | os.PathLike[str], **arrays) -> None:
     """
     import numpy as np
 
-    try:
-        with atomic_write(path, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-    except OSError as exc:
-        if exc.errno in _REFUSED:
-            raise _not_writable(Path(path), exc) from None
-        raise
+    with _refusals_named(path), atomic_write(path, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
 
 
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a member first, or an empty archive
@@ -151,10 +157,5 @@ def _read_members(handle: IO[bytes], error: type[Exception], unreadable: str) ->
 def write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to ``path`` atomically; a read-only directory raises
     :class:`NotWritableError` naming it."""
-    try:
-        with atomic_write(path, "w") as handle:
-            handle.write(text)
-    except OSError as exc:
-        if exc.errno in _REFUSED:
-            raise _not_writable(Path(path), exc) from None
-        raise
+    with _refusals_named(path), atomic_write(path, "w") as handle:
+        handle.write(text)

@@ -1,8 +1,9 @@
 """One data-generation run: a seeded start/goal pair walked by the conventional method.
 
-A run's record holds, per iteration (one leg step, 60 control samples), the pose S at its
-start as read from the simulator, the goal G, the joint targets, the measured joints, the
-samples executed, and the planner's diagnostics; and per run its status and reason. Run 0
+A run's record (:class:`RunRecord`, ``runs/{run}.npz``) holds, per iteration (one leg step,
+60 control samples), the pose S at its start as read from the simulator, the goal G, the joint
+targets, the measured joints, the samples executed, and the planner's diagnostics; and per run
+its number, status and reason. Run 0
 is the paper's evaluation walk (``eval.start`` to ``eval.goal``); run r > 0 is pair r of the
 stream ``datagen.seed`` (:func:`paperrepro.experiments.pairs.start_goal`).
 """
