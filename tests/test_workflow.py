@@ -162,7 +162,7 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
     import pandas as pd
 
     from paperrepro import paper
-    from paperrepro.sim.records import load_walk
+    from paperrepro.sim.records import WalkRecord
 
     out = tiny_results
     table5 = pd.read_csv(out / "tables" / "table5.csv")
@@ -173,8 +173,8 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
     mean = table5[(table5["method"] == "cm") & (table5["trial"] == "mean")].iloc[0]
     assert mean["D_cm"] == pytest.approx(cm["D_cm"].mean(), abs=1e-3)
     assert mean["paper_D_cm"] == pytest.approx(paper.TABLE5_MEAN_D_CM["cm"])
-    walk = load_walk(out / "walks" / "cm" / "trial1.npz")
-    assert cm.iloc[0]["D_cm"] == pytest.approx(100 * walk.summary["D_m"], abs=1e-3)
+    walk = WalkRecord.from_npz(out / "walks" / "cm" / "trial1.npz")
+    assert cm.iloc[0]["D_cm"] == pytest.approx(100 * walk.summary.D_m, abs=1e-3)
     table6 = pd.read_csv(out / "tables" / "table6.csv")
     assert len(table6) == 3 and table6["pitch_max"].notna().all()
     for name in ("table5.md", "table6.md"):
