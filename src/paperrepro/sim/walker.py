@@ -109,8 +109,10 @@ class WalkSummary:
         names = [f.name for f in fields(cls)]
         missing = [k for k in names if k not in data]
         extra = sorted(set(data) - set(names))
-        if missing or extra:
-            raise ValueError(f"summary lacks {missing} and has unknown keys {extra}")
+        problems = [f"lacks {missing}"] if missing else []
+        problems += [f"has unknown keys {extra}"] if extra else []
+        if problems:
+            raise ValueError(f"summary {' and '.join(problems)}")
         values = dict(data)
         if values["status"] not in set(WalkStatus):
             raise ValueError(
