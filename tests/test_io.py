@@ -6,12 +6,15 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import paperrepro
 from paperrepro.io import NotWritableError, load_npz, save_npz, write_text
 
 
@@ -115,23 +118,31 @@ def write_both(npz: Path, text: Path) -> list[str | None]:
     return out
 
 
+AS_NOBODY = """
+import json, os, sys
+from pathlib import Path
+import numpy as np  # before the rights go: nobody may not read root's interpreter tree
+from test_io import write_both
+os.setgid(65534)
+os.setuid(65534)
+print(json.dumps(write_both(Path(sys.argv[1]), Path(sys.argv[2]))))
+"""
+
+
 def write_as_nobody(npz: Path, text: Path) -> list[str | None]:
-    """:func:`write_both` in a forked child that has dropped root's rights (root writes
-    anywhere, whatever the mode)."""
-    read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: report and leave without running pytest's teardown
-        try:
-            os.setgid(65534)
-            os.setuid(65534)
-            os.write(write, json.dumps(write_both(npz, text)).encode())
-        finally:
-            os._exit(0)
-    os.close(write)
-    with os.fdopen(read) as pipe:
-        reply = pipe.read()
-    os.waitpid(pid, 0)
-    return json.loads(reply)
+    """:func:`write_both` in a child process that drops root's rights before it writes (root
+    writes anywhere, whatever the mode)."""
+    here = Path(__file__).parent
+    src = Path(paperrepro.__file__).parents[1]
+    run = subprocess.run(
+        [sys.executable, "-c", AS_NOBODY, str(npz), str(text)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(src), str(here)])},
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    return json.loads(run.stdout)
 
 
 def test_a_read_only_output_directory_is_one_line_naming_it() -> None:
