@@ -8,12 +8,12 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from paperrepro.config import Config, compose
+from paperrepro.config import Config, ConfigError, compose
 from paperrepro.robot import kinematics as K
 from paperrepro.robot.model import RobotModel, joint_index
 from paperrepro.robot.stance import Robot
 from paperrepro.robot.urdf import write_urdf
-from paperrepro.sim.world import Execution, World, interpolate_targets
+from paperrepro.sim.world import Execution, World, interpolate_targets, steps_per_sample
 
 ACTUATORS = ["position", "pd_torque"]
 
@@ -277,11 +277,14 @@ def test_two_fresh_worlds_give_identical_executions(urdf, actuator: str) -> None
 # --------------------------------------------------------------------------- input checks
 
 
-def test_rates_that_do_not_divide_are_refused(urdf) -> None:
-    cfg = compose(["sim.physics_hz=250"])
-    with pytest.raises(ValueError, match=r"physics_hz=250.*control_rate_hz=60") as err:
-        open_world(cfg, urdf)
-    assert "\n" not in str(err.value)
+def test_rates_that_do_not_divide_are_refused() -> None:
+    # The config refuses them at compose time, and the world's own check says the same.
+    with pytest.raises(ConfigError, match=r"^sim.physics_hz=250: expected a whole multiple") as err:
+        compose(["sim.physics_hz=250"])
+    assert "planner.gait.control_rate_hz=60" in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(ValueError, match=r"^sim.physics_hz=250 / planner.gait.control_rate_hz=60"):
+        steps_per_sample(250, 60)
+    assert steps_per_sample(240, 60) == 4
 
 
 def test_bad_execute_inputs_are_refused(urdf) -> None:
