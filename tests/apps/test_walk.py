@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from paperrepro.sim.walker import STATUSES
+from paperrepro.sim.walker import WalkStatus
 
 KEYS = {
     "status",
@@ -93,7 +93,7 @@ def test_pm_prints_the_walks_json(python_m, tiny_results: Path) -> None:
     assert run.returncode == 0, run.stderr[-2000:]
     summary = json.loads(run.stdout.strip().splitlines()[-1])
     assert summary["method"] == "pm" and summary["epochs"] == 4
-    assert summary["status"] in STATUSES and summary["cycles"] >= 1
+    assert summary["status"] in set(WalkStatus) and summary["cycles"] >= 1
 
 
 def test_help_lists_the_options_and_walks_nothing(paperrepro, python_m) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import json
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +13,21 @@ import pytest
 from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
 from paperrepro.experiments.pairs import random_pairs, start_goal
+from paperrepro.sim.walker import WalkStatus, WalkSummary
 
-KEYS = {"status", "D_m", "T_s", "sim_time_s", "cycles", "plan_ms_median", "roll_min", "roll_max",
-        "pitch_min", "pitch_max", "cop_inside_fraction"}  # fmt: skip
+KEYS = {
+    "status",
+    "D_m",
+    "T_s",
+    "sim_time_s",
+    "cycles",
+    "plan_ms_median",
+    "roll_min",
+    "roll_max",
+    "pitch_min",
+    "pitch_max",
+    "cop_inside_fraction",
+}
 
 
 def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
@@ -23,16 +37,19 @@ def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
 def test_the_papers_walk_reaches_the_goal_upright(tmp_path: Path) -> None:
     result = walk(tmp_path)
     s = result.summary()
-    assert s["status"] == "reached" and s["D_m"] < 0.15
-    assert max(abs(s[k]) for k in ("roll_min", "roll_max", "pitch_min", "pitch_max")) < 0.1
-    assert s["cop_inside_fraction"] >= 0.99
+    assert s.status is WalkStatus.REACHED and s.D_m < 0.15
+    assert max(abs(v) for v in (s.roll_min, s.roll_max, s.pitch_min, s.pitch_max)) < 0.1
+    assert s.cop_inside_fraction >= 0.99
     # Progress every cycle, and the planner's footholds where the feet really went.
     left = [np.hypot(*(c.start.base_pos[:2] - result.goal)) for c in result.cycles]
     assert all(b < a - 0.05 for a, b in itertools.pairwise(left))
     for record in result.cycles:
         assert not record.execution.fell and not record.execution.other_contact.any()
-    assert s["sim_time_s"] == pytest.approx(4.0 * s["cycles"])
-    assert KEYS <= set(s)
+    assert s.sim_time_s == pytest.approx(4.0 * s.cycles)
+    assert KEYS <= set(s.to_dict())
+    # The summary's JSON reads back as the same summary, and its text is the plain values'.
+    assert WalkSummary.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+    assert json.loads(json.dumps(s.to_dict()))["status"] == "reached"
 
 
 def test_walks_are_deterministic(tmp_path: Path) -> None:
@@ -56,8 +73,8 @@ def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
 def test_pd_torque_actuator_walks_and_tilts_more(tmp_path: Path) -> None:
     stiff = walk(tmp_path).summary()
     soft = walk(tmp_path, ["sim.actuator=pd_torque", "sim.physics_hz=240"]).summary()
-    assert soft["status"] == "reached"
-    assert abs(soft["pitch_min"]) > abs(stiff["pitch_min"])
+    assert soft.status == "reached"
+    assert abs(soft.pitch_min) > abs(stiff.pitch_min)
 
 
 def test_random_pairs_are_seeded_and_in_range() -> None:
@@ -68,3 +85,26 @@ def test_random_pairs_are_seeded_and_in_range() -> None:
     heading = np.arctan2(*(pairs[:, 1] - pairs[:, 0]).T[::-1])
     assert np.histogram(heading, bins=4, range=(-np.pi, np.pi))[0].min() > 30  # all directions
     np.testing.assert_array_equal(start_goal(7, 150, 0.2, 1.0), pairs[150])  # index-seeded
+
+
+def summary_dict(**changes) -> dict:
+    """A walk summary's JSON object, as a record stores it."""
+    figures = dict.fromkeys(f.name for f in fields(WalkSummary))
+    figures.update(status="reached", reason="", start=[0.0, 0.0], goal=[0.0, -0.25])
+    figures.update(final=[0.0, -0.2], cycles=3)
+    return {**figures, **changes}
+
+
+def test_summary_reads_back_its_json_and_refuses_other_keys() -> None:
+    summary = WalkSummary.from_dict(summary_dict(D_m=0.05))
+    assert summary.status is WalkStatus.REACHED
+    assert summary.goal == (0.0, -0.25) and summary.D_m == 0.05
+    assert list(summary.to_dict()) == [f.name for f in fields(WalkSummary)]
+    assert WalkSummary.from_dict(summary.to_dict()) == summary
+    with pytest.raises(ValueError, match=r"lacks \['D_m'\] and has unknown keys \['D_cm'\]"):
+        data = summary_dict(D_cm=5.0)
+        del data["D_m"]
+        WalkSummary.from_dict(data)
+    with pytest.raises(ValueError, match=r"^status='arrived': expected one of \['reached', "):
+        WalkSummary.from_dict(summary_dict(status="arrived"))
+    assert [s.value for s in WalkStatus] == ["reached", "time_limit", "fell", "failed"]

@@ -27,5 +27,5 @@ summaries = run_walks(
     models_dir=snakemake.params.get("models"),
     epochs=snakemake.params.epochs,
 )
-reached = sum(s["status"] == "reached" for s in summaries)
+reached = sum(s.status == "reached" for s in summaries)
 print(f"{reached}/{len(summaries)} walks reached the goal", file=sys.stderr)

@@ -118,5 +118,5 @@ def main(argv: Sequence[str] | None = None, prog: str = "paperrepro walk") -> in
             return refuse(prog, exc)
     log.info("walk: %s: %s", result.status, result.reason)
     meta = {"method": options.method, "epochs": options.epochs if options.method == "pm" else None}
-    print(json.dumps({**meta, **result.summary()}))
+    print(json.dumps({**meta, **result.summary().to_dict()}))
     return 0

@@ -33,7 +33,7 @@ from paperrepro.learning.joint_models import choose_folds, load_joint_models
 from paperrepro.planning.planner import CrawlPlanner
 from paperrepro.robot.stance import Robot
 from paperrepro.sim.policies import ModelPolicy, PlannerPolicy
-from paperrepro.sim.records import save_walk
+from paperrepro.sim.records import RecordSummary, WalkRecord
 from paperrepro.sim.walker import CycleCommand, Policy, WalkResult, walk
 from paperrepro.sim.world import Measurement, World
 
@@ -154,7 +154,7 @@ def run_walks(
     outputs: Sequence[str | os.PathLike[str]],
     models_dir: str | os.PathLike[str] | None = None,
     epochs: int | None = None,
-) -> list[dict]:
+) -> list[RecordSummary]:
     """Walk every trial (or held-out pair) of ``walk_set``, writing walk ``k`` to ``outputs[k]``.
 
     Trials walk ``eval.start`` -> ``eval.goal``; ``len(outputs)`` must equal ``eval.trials`` or
@@ -176,9 +176,17 @@ def run_walks(
     for k, (path, (start, goal)) in enumerate(zip(outputs, pairs, strict=True)):
         pert = perturbation(setup.eval, walk_set, k)
         result = perturbed_walk(setup, robot, policy, urdf, start, goal, pert)
-        meta = {"method": method, "epochs": epochs, "set": walk_set, "index": k + 1,
-                "perturbation": pert.describe()}  # fmt: skip
-        summary = save_walk(path, result, rate, meta)
+        record = WalkRecord.of(
+            result,
+            rate,
+            method=method,
+            epochs=epochs,
+            set=walk_set,
+            index=k + 1,
+            perturbation=pert.describe(),
+        )
+        record.to_npz(path)
+        summary = record.summary
         summaries.append(summary)
         log.info(
             "%s %s %d/%d: %s, D %.2f cm, T %.2f s wall, %d cycles",
@@ -186,9 +194,9 @@ def run_walks(
             walk_set,
             k + 1,
             len(pairs),
-            summary["status"],
-            100 * summary["D_m"],
-            summary["T_s"],
-            summary["cycles"],
+            summary.status,
+            100 * summary.D_m,
+            summary.T_s,
+            summary.cycles,
         )
     return summaries
