@@ -57,3 +57,16 @@ def test_a_missing_output_is_a_difference(tmp_path: Path) -> None:
     (tmp_path / "b" / "metrics.json").unlink()
     problems, _ = compare_results.compare(tmp_path / "a", tmp_path / "b")
     assert problems == ["metrics.json: missing from new"]
+
+
+def test_markdown_tables_compare_by_cells_not_padding(tmp_path: Path) -> None:
+    tables = {
+        "a": "| x | D |\n|---|---:|\n| 1 | 2.5 |\n",
+        "b": "| x   |   D |\n|:----|----:|\n| 1   | 2.5 |\n",
+    }
+    for name, table in tables.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "t.md").write_text(table)
+    assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] == []
+    (tmp_path / "b" / "t.md").write_text("| x   |   D |\n|:----|----:|\n| 1   | 2.6 |\n")
+    assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] != []

@@ -8,7 +8,8 @@ A refactor must leave what an experiment computes unchanged. This walks ``OLD`` 
 - ``.json``: equal as JSON;
 - ``.csv``: equal as tables, cell by cell;
 - ``.keras``: the same weights (read from the archive's ``model.weights.h5``);
-- ``.md``, ``.urdf``, ``.yaml``, ``.gif`` and ``.png``: equal text or bytes;
+- ``.md``, ``.urdf``, ``.yaml``, ``.gif`` and ``.png``: equal text or bytes (Markdown tables
+  cell by cell, whatever their padding);
 
 where every value measured by a clock is left out: the keys, columns and arrays named in
 ``TIMING``, and in Markdown every number on a line that speaks of time (``TIMED_LINE``).
@@ -143,10 +144,21 @@ def compare_keras(old: Path, new: Path) -> list[str]:
     return [f"weights {k} differ" for k in sorted(a) if not np.array_equal(a[k], b[k])]
 
 
+CELL_SPLIT = re.compile(r"(?<!\\)\|")
+
+
+def _table_row(line: str) -> str:
+    """A Markdown table row with its padding taken out, so that a table compares by its cells
+    (and a separator row by its alignments), not by the writer's column widths."""
+    cells = [c.strip() for c in CELL_SPLIT.split(line)[1:-1]]
+    if cells and all(c and set(c) <= set(":-") for c in cells):
+        cells = ["right" if c.endswith(":") else "left" for c in cells]
+    return "|" + "|".join(cells) + "|"
+
+
 def _masked(text: str) -> list[str]:
-    return [
-        NUMBER.sub("#", line) if TIMED_LINE.search(line) else line for line in text.splitlines()
-    ]
+    lines = [_table_row(line) if line.startswith("|") else line for line in text.splitlines()]
+    return [NUMBER.sub("#", line) if TIMED_LINE.search(line) else line for line in lines]
 
 
 def compare_text(old: Path, new: Path) -> list[str]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,22 @@ def summary():
 @pytest.fixture
 def record():
     return make_record
+
+
+def markdown_rows(text: str) -> list[list[str]]:
+    """The cells of every row of the Markdown tables in ``text`` (separator rows left out)."""
+    rows = []
+    for line in text.splitlines():
+        if line.startswith("|") and not set(line) <= set("|-: "):
+            rows.append([cell.strip() for cell in re.split(r"(?<!\\)\|", line)[1:-1]])
+    return rows
+
+
+@pytest.fixture
+def has_row():
+    """``has_row(text, cells)``: some table row of ``text`` begins with ``cells``."""
+
+    def check(text: str, cells: list[str]) -> bool:
+        return any(row[: len(cells)] == cells for row in markdown_rows(text))
+
+    return check

@@ -155,7 +155,7 @@ def test_inputs_are_checked(inputs):
         dataclasses.replace(inputs, table5_epochs=100)
 
 
-def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path):
+def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path, has_row):
     text = build_report(inputs)
     assert tolerance_statement(0.5) in text
     assert "`|ours - paper| <= 0.5 * |paper|`" in text
@@ -167,18 +167,18 @@ def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path):
         assert f"]({link})" in text, link
     assert "](../../docs/decisions.md)" in text
     # Table 5 and 6 embedded, with the comparison table's verdicts.
-    assert "| mean | 3/3 reached | 10.0000 |" in text
-    assert "| extremes |" in text
-    assert "| Table 5: CM mean D (cm) | 7.9738 | 10 | +2.026 (x1.25) | match |" in text
+    assert has_row(text, ["mean", "3/3 reached", "10.0000"])
+    assert has_row(text, ["extremes"])
+    assert has_row(text, ["Table 5: CM mean D (cm)", "7.9738", "10", "+2.026 (x1.25)", "match"])
     # Held-out: success rate and compute ratio.
-    assert "| PM 5000 epochs | 3 | 2 (67%) |" in text
+    assert has_row(text, ["PM 5000 epochs", "3", "2 (67%)"])
     assert "CM/PM = 50.0" in text
     path = tmp_path / "report.md"
     write_report(path, text)
     assert path.read_text() == text
 
 
-def test_report_with_failed_walks(inputs, summary):
+def test_report_with_failed_walks(inputs, summary, has_row):
     failed = [
         summary(
             "pm", i, D_m=None, sim_time_s=None, compute_s=None, status="failed", plan_ms_median=None
@@ -196,5 +196,5 @@ def test_report_with_failed_walks(inputs, summary):
     rows = rows_by_quantity(worse)
     assert judge(rows["Table 5: PM mean D (cm)"], 0.5) == "n/a"
     assert judge(rows["Fig. 7: best epochs (least mean D)"], 0.5) == "n/a"
-    assert "| Table 5: PM mean D (cm) | 7.1972 | n/a | n/a | n/a |" in text
+    assert has_row(text, ["Table 5: PM mean D (cm)", "7.1972", "n/a", "n/a", "n/a"])
     assert "CM/PM = n/a" in text

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -118,7 +119,7 @@ def test_table6_takes_the_relative_extremes(summary):
         table6([summary("cm")])
 
 
-def test_markdown_tables_have_consistent_columns(walks):
+def test_markdown_tables_have_consistent_columns(walks, has_row):
     cm, pm = walks
     for text in (
         table5_markdown(table5(cm, pm)),
@@ -129,14 +130,15 @@ def test_markdown_tables_have_consistent_columns(walks):
         assert len(counts) >= 3 and len(set(counts)) == 1, counts
     t5 = table5_markdown(table5(cm, pm))
     assert cell_counts(t5)[0] == 13
-    assert "| mean | 2/3 reached | 10.0000 |" in t5
+    assert has_row(t5, ["mean", "2/3 reached", "10.0000"])
     assert "paper 2.06" in t5 and f"paced {37.0 / 20.1:.3f}" in t5
-    assert "| 6 | n/a | n/a |" in t5  # PM has a trial CM has not
+    assert has_row(t5, ["6", "n/a", "n/a"])  # PM has a trial CM has not
 
 
-def test_markdown_table_escapes_and_checks():
+def test_markdown_table_escapes_and_checks(has_row):
     text = markdown_table(["a", "b"], [["x|y", "1.5"], ["z", "n/a"]])
-    assert text.splitlines()[1] == "|---|---:|"
+    assert re.fullmatch(r"\|:-+\|-+:\|", text.splitlines()[1])  # text left, numbers right
+    assert has_row(text, ["x\\|y", "1.5"])
     assert cell_counts(text) == [2, 2, 2, 2]
     with pytest.raises(ValueError, match="rows \\[1\\]"):
         markdown_table(["a", "b"], [["1", "2"], ["3"]])

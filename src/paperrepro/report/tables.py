@@ -262,9 +262,11 @@ def fmt(value: Any, digits: int = DIGITS) -> str:
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """A GitHub-flavoured Markdown table; every row must have ``len(header)`` cells.
+    """A GitHub-flavoured Markdown table of formatted cells, through pandas' ``to_markdown``;
+    every row must have ``len(header)`` cells.
 
-    Columns whose cells all parse as numbers (or are ``n/a``) are right-aligned.
+    Columns whose cells all parse as numbers (or are ``n/a``) are right-aligned. The cells are
+    written as given (already formatted by :func:`fmt`), with ``|`` escaped.
     """
     width = len(header)
     bad = [i for i, row in enumerate(rows) if len(row) != width]
@@ -282,12 +284,15 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
         return str(cell).replace("|", "\\|")
 
     right = [bool(rows) and all(numeric(row[c]) for row in rows) for c in range(width)]
-    lines = [
-        "| " + " | ".join(escape(h) for h in header) + " |",
-        "|" + "|".join("---:" if r else "---" for r in right) + "|",
-        *("| " + " | ".join(escape(c) for c in row) + " |" for row in rows),
-    ]
-    return "\n".join(lines) + "\n"
+    frame = pd.DataFrame(
+        [[escape(c) for c in row] for row in rows], columns=[escape(h) for h in header]
+    )
+    text = frame.to_markdown(
+        index=False,
+        disable_numparse=True,
+        colalign=["right" if r else "left" for r in right],
+    )
+    return text + "\n"
 
 
 def table5_markdown(df: pd.DataFrame) -> str:
