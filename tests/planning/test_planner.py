@@ -38,8 +38,9 @@ def test_cycle_plan_reproduces_feet_com_and_footholds(planner: CrawlPlanner) -> 
     assert plan.joint_targets.shape == (240, 12) and plan.feet.shape == (240, 4, 3)
     pose = np.column_stack([plan.base, np.zeros((240, 3))])
     # IK of the planned feet, back through FK, and the whole robot's COM on the spline.
-    np.testing.assert_allclose(K.forward(planner.model, plan.joint_targets, pose), plan.feet,
-                               atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        K.forward(planner.model, plan.joint_targets, pose), plan.feet, atol=1e-9
+    )
     com = K.centre_of_mass(planner.model, plan.joint_targets, pose)
     np.testing.assert_allclose(com[:, :2], plan.com[:, :2], atol=1e-5)
     # One swing per leg, lasting what the chosen shift phase leaves of the 60-sample step.
