@@ -304,8 +304,9 @@ def test_bad_execute_inputs_are_refused(urdf) -> None:
             world.reset([0.0, 0.0], 0.0, q[:6])
 
 
-def test_gui_without_a_display_falls_back_to_direct(urdf, monkeypatch, capsys) -> None:
+def test_gui_without_a_display_falls_back_to_direct(urdf, monkeypatch, caplog) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
-    with open_world(config(), urdf, gui=True) as world:
-        assert pb.getConnectionInfo(world.client)["connectionMethod"] == pb.DIRECT
-    assert "DISPLAY" in capsys.readouterr().err
+    with caplog.at_level("WARNING", logger="paperrepro.sim.world"):
+        with open_world(config(), urdf, gui=True) as world:
+            assert pb.getConnectionInfo(world.client)["connectionMethod"] == pb.DIRECT
+    assert any("DISPLAY is not set" in r.getMessage() for r in caplog.records)
