@@ -16,14 +16,20 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
     """Open a temporary file beside ``path`` and move it onto ``path`` only on success.
 
     An exception or an interruption inside the block leaves ``path`` untouched (a previous
-    version stays, a missing one stays missing) and removes the temporary file.
+    version stays, a missing one stays missing) and removes the temporary file. The file gets
+    the mode a plain ``open`` would give it (0666 less the umask), not mkstemp's private 0600,
+    so results on a shared machine stay readable to whom the user's umask allows.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     tmp = Path(tmp_name)
+    # The umask can only be read by setting it: set it back at once.
+    umask = os.umask(0o077)
+    os.umask(umask)
     try:
         with os.fdopen(fd, mode) as handle:
+            os.fchmod(handle.fileno(), 0o666 & ~umask)
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

@@ -1,6 +1,11 @@
 # Configuration: composed once at parse time from Snakemake's own --config.
+import ast
+import hashlib
+import os
 import sys
 from pathlib import Path
+
+import paperrepro
 
 from paperrepro.config import (
     ConfigError,
@@ -22,6 +27,84 @@ except ConfigError as exc:
 OUT = f"results/{CFG.exp}"
 EPOCHS = list(CFG.train.epochs)
 JOINTS = range(N_JOINTS)
+FOLDS = range(CFG.train.n_splits * CFG.train.n_repeats)  # RepeatedKFold's, per joint
+
+
+wildcard_constraints:
+    run=r"\d+",
+    joint=r"\d+",
+    epochs=r"\d+",
+    method="cm|pm",
+
+
+# Package code is an input: each rule's params carry the hash of the code its script runs.
+PACKAGE_DIR = Path(paperrepro.__file__).resolve().parent
+SCRIPTS_DIR = Path(workflow.basedir) / "workflow" / "scripts"
+
+
+def _module_file(module):
+    """The source of ``paperrepro[.a.b]`` (a module or a package's __init__), or None."""
+    base = PACKAGE_DIR.joinpath(*module.split(".")[1:])
+    for path in (base.parent / f"{base.name}.py", base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imported_files(path, package):
+    """The package files that importing ``path`` runs: its ``paperrepro`` imports, at any depth
+    of the file (module level or inside functions), with every parent package's __init__."""
+    names = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names.extend(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module
+            if node.level:  # relative: resolved against the importing file's package
+                parts = package.split(".")
+                parent = ".".join(parts[: len(parts) - node.level + 1])
+                base = f"{parent}.{node.module}" if node.module else parent
+            # `from a import b` imports a, and a.b too where b is a submodule.
+            names.append(base)
+            names.extend(f"{base}.{alias.name}" for alias in node.names)
+    files = set()
+    for name in names:
+        parts = name.split(".")
+        if parts[0] != "paperrepro":
+            continue
+        for k in range(1, len(parts) + 1):
+            found = _module_file(".".join(parts[:k]))
+            if found is not None:
+                files.add(found)
+    return files
+
+
+def code_files(script):
+    """``workflow/scripts/{script}`` and every package file it imports, transitively: a dict
+    of relative path (``workflow/scripts/X.py``, ``paperrepro/...``) to absolute path."""
+    start = SCRIPTS_DIR / script
+    files = {start: Path("workflow", "scripts", script).as_posix()}
+    todo = [(start, "")]
+    while todo:
+        path, package = todo.pop()
+        for found in _imported_files(path, package):
+            if found not in files:
+                rel = found.relative_to(PACKAGE_DIR.parent)
+                files[found] = rel.as_posix()
+                todo.append((found, ".".join(rel.parent.parts)))
+    return {rel: path for path, rel in sorted(files.items(), key=lambda item: item[1])}
+
+
+def code_hash(script):
+    """sha256 of :func:`code_files`, sorted by relative path, each path hashed with its
+    contents: it does not depend on where the checkout lives, and changes exactly when code
+    the rule runs does."""
+    digest = hashlib.sha256()
+    for rel, path in code_files(script).items():
+        for part in (rel.encode(), path.read_bytes()):
+            digest.update(part)
+            digest.update(b"\0")
+    return digest.hexdigest()
 
 
 def previous_state(wildcards):
@@ -29,7 +112,7 @@ def previous_state(wildcards):
     k = EPOCHS.index(int(wildcards.epochs))
     if k == 0:
         return []
-    return [f"{OUT}/models/joint{wildcards.joint}/epochs{EPOCHS[k - 1]}/state.npz"]
+    return expand(rules.train_joint.output.state, joint=wildcards.joint, epochs=EPOCHS[k - 1])
 
 
 # Evaluation walks (walk.smk, report.smk).
@@ -39,15 +122,9 @@ PM_EPOCHS = nearest_milestone(EPOCHS, CFG.eval.epochs)  # Table 5's and the held
 WALK_PARAMS = {"setup": to_dict(eval_setup(CFG)), "backend": CFG.train.backend}
 
 
-def cm_trials():
-    return expand(f"{OUT}/walks/cm/trial{{trial}}.npz", trial=TRIALS)
-
-
 def pm_trials(epochs):
-    """PM's trial records at milestone ``epochs`` (``"{epochs}"`` for the rule's pattern)."""
-    return expand(
-        f"{OUT}/walks/pm/epochs{epochs}/trial{{trial}}.npz", trial=TRIALS, allow_missing=True
-    )
+    """PM's trial records at milestone ``epochs``, trial-major."""
+    return expand(rules.walk_pm_trials.output.walks, epochs=epochs)
 
 
 def all_pm_trials():
@@ -56,9 +133,14 @@ def all_pm_trials():
 
 
 def heldout(method):
-    return expand(f"{OUT}/walks/heldout/{method}/pair{{pair}}.npz", pair=HELDOUT, allow_missing=True)
+    return expand(rules.walk_heldout.output.walks, method=method)
 
 
-def joint_models(epochs):
-    """A PM walk's models: metrics.json marks each joint's milestone complete."""
+def joint_metrics(epochs):
+    """Each joint's metrics.json at milestone ``epochs``, joint-index order."""
     return expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=epochs)
+
+
+def joint_folds(epochs):
+    """Every fold model of every joint at milestone ``epochs`` (a PM walk reads one each)."""
+    return expand(rules.train_joint.output.folds, joint=JOINTS, epochs=epochs)

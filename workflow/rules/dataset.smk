@@ -6,18 +6,17 @@ rule generate_run:
         urdf=rules.robot.output.urdf,
     output:
         run=f"{OUT}/runs/{{run}}.npz",
+    log:
+        f"{OUT}/logs/runs/{{run}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/runs/{{run}}.tsv"
+    threads: 1
     params:
         setup=to_dict(walk_setup(CFG)),
         # Run r does not depend on how many runs there are: changing datagen.runs adds or
         # removes runs and reruns none of the others.
         datagen={k: v for k, v in to_dict(CFG.datagen).items() if k != "runs"},
-    log:
-        f"{OUT}/logs/runs/{{run}}.log",
-    benchmark:
-        f"{OUT}/benchmarks/runs/{{run}}.tsv"
-    wildcard_constraints:
-        run=r"\d+",
-    threads: 1
+        code=code_hash("generate_run.py"),
     script:
         "../scripts/generate_run.py"
 
@@ -32,6 +31,8 @@ rule clean_dataset:
         f"{OUT}/logs/clean_dataset.log",
     benchmark:
         f"{OUT}/benchmarks/clean_dataset.tsv"
+    params:
+        code=code_hash("clean_dataset.py"),
     script:
         "../scripts/clean_dataset.py"
 
@@ -41,11 +42,14 @@ rule fig3:
         run=expand(rules.generate_run.output.run, run=0)[0],
     output:
         figure=report(f"{OUT}/figures/fig3.png", category="Dataset", caption="../report/fig3.rst"),
+    log:
+        f"{OUT}/logs/fig3.log",
+    benchmark:
+        f"{OUT}/benchmarks/fig3.tsv"
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         samples_per_cycle=N_LEGS * CFG.planner.gait.samples_per_iteration,  # a step per leg
         dpi=CFG.report.dpi,
-    log:
-        f"{OUT}/logs/fig3.log",
+        code=code_hash("fig3.py"),
     script:
         "../scripts/fig3.py"

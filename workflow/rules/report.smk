@@ -4,46 +4,60 @@
 
 rule tables:
     input:
-        cm=cm_trials(),
+        cm=rules.walk_cm_trials.output.walks,
         pm=pm_trials(PM_EPOCHS),
     output:
-        table5=report(f"{OUT}/tables/table5.csv", category="Walking", caption="../report/table5.rst"),
+        table5=report(
+            f"{OUT}/tables/table5.csv", category="Walking", caption="../report/table5.rst"
+        ),
         table5_md=f"{OUT}/tables/table5.md",
-        table6=report(f"{OUT}/tables/table6.csv", category="Walking", caption="../report/table6.rst"),
+        table6=report(
+            f"{OUT}/tables/table6.csv", category="Walking", caption="../report/table6.rst"
+        ),
         table6_md=f"{OUT}/tables/table6.md",
     log:
         f"{OUT}/logs/tables.log",
+    benchmark:
+        f"{OUT}/benchmarks/tables.tsv"
+    params:
+        code=code_hash("tables.py"),
     script:
         "../scripts/tables.py"
 
 
 rule fig7_fig8:
     input:
-        cm=cm_trials(),
+        cm=rules.walk_cm_trials.output.walks,
         pm=all_pm_trials(),
     output:
         fig7=report(f"{OUT}/figures/fig7.png", category="Walking", caption="../report/fig7.rst"),
         fig8=report(f"{OUT}/figures/fig8.png", category="Walking", caption="../report/fig8.rst"),
+    log:
+        f"{OUT}/logs/fig7_fig8.log",
+    benchmark:
+        f"{OUT}/benchmarks/fig7_fig8.tsv"
     params:
         epochs=EPOCHS,
         dpi=CFG.report.dpi,
-    log:
-        f"{OUT}/logs/fig7_fig8.log",
+        code=code_hash("fig7_fig8.py"),
     script:
         "../scripts/fig7_fig8.py"
 
 
 rule fig9:
     input:
-        cm=cm_trials()[0],
+        cm=rules.walk_cm_trials.output.walks[0],
         pm=pm_trials(PM_EPOCHS)[0],
     output:
         figure=report(f"{OUT}/figures/fig9.png", category="Walking", caption="../report/fig9.rst"),
+    log:
+        f"{OUT}/logs/fig9.log",
+    benchmark:
+        f"{OUT}/benchmarks/fig9.tsv"
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         dpi=CFG.report.dpi,
-    log:
-        f"{OUT}/logs/fig9.log",
+        code=code_hash("fig9.py"),
     script:
         "../scripts/fig9.py"
 
@@ -54,15 +68,16 @@ rule gif:
         walk=pm_trials(PM_EPOCHS)[0],
     output:
         gif=report(f"{OUT}/figures/pm_walk.gif", category="Walking", caption="../report/gif.rst"),
+    log:
+        f"{OUT}/logs/gif.log",
+    benchmark:
+        f"{OUT}/benchmarks/gif.tsv"
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         fps=CFG.report.gif_fps,
         width=CFG.report.gif_width,
         height=CFG.report.gif_height,
-    log:
-        f"{OUT}/logs/gif.log",
-    benchmark:
-        f"{OUT}/benchmarks/gif.tsv"
+        code=code_hash("gif.py"),
     script:
         "../scripts/gif.py"
 
@@ -71,7 +86,7 @@ rule report:
     input:
         dataset=rules.clean_dataset.output.summary,
         metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
-        cm=cm_trials(),
+        cm=rules.walk_cm_trials.output.walks,
         pm=all_pm_trials(),
         heldout_cm=heldout("cm"),
         heldout_pm=heldout("pm"),
@@ -87,14 +102,19 @@ rule report:
         ],
     output:
         report=f"{OUT}/report.md",
+    log:
+        f"{OUT}/logs/report.log",
+    benchmark:
+        f"{OUT}/benchmarks/report.tsv"
     params:
         exp=CFG.exp,
         profile=CFG.profile,
         tolerance=CFG.report.relative_tolerance,
         epochs=EPOCHS,
         table5_epochs=PM_EPOCHS,
-        decisions=str(Path(workflow.basedir) / "docs" / "decisions.md"),
-    log:
-        f"{OUT}/logs/report.log",
+        # Relative to the working directory: the report links to it, and moving the checkout
+        # (with its results) changes nothing.
+        decisions=os.path.relpath(Path(workflow.basedir) / "docs" / "decisions.md"),
+        code=code_hash("report.py"),
     script:
         "../scripts/report.py"

@@ -1,10 +1,13 @@
 rule resolved_config:
     output:
         config=f"{OUT}/config.yaml",
-    params:
-        cfg=to_dict(CFG),
     log:
         f"{OUT}/logs/resolved_config.log",
+    benchmark:
+        f"{OUT}/benchmarks/resolved_config.tsv"
+    params:
+        cfg=to_dict(CFG),
+        code=code_hash("resolved_config.py"),
     script:
         "../scripts/resolved_config.py"
 
@@ -12,9 +15,12 @@ rule resolved_config:
 rule robot:
     output:
         urdf=f"{OUT}/robot/robot.urdf",
-    params:
-        robot=to_dict(CFG.robot),
     log:
         f"{OUT}/logs/robot.log",
+    benchmark:
+        f"{OUT}/benchmarks/robot.tsv"
+    params:
+        robot=to_dict(CFG.robot),
+        code=code_hash("robot.py"),
     script:
         "../scripts/robot.py"

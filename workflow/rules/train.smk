@@ -8,20 +8,19 @@ rule train_joint:
         dataset=rules.clean_dataset.output.cycles,
         previous=previous_state,
     output:
+        # metrics.json is written last: it marks the milestone complete.
+        folds=expand(f"{MODEL_DIR}/fold{{fold}}.keras", fold=FOLDS, allow_missing=True),
         metrics=f"{MODEL_DIR}/metrics.json",
         state=f"{MODEL_DIR}/state.npz",
         loss=f"{MODEL_DIR}/loss.csv",
-    params:
-        train=to_dict(CFG.train),
-        out_dir=MODEL_DIR,
     log:
         f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}.log",
     benchmark:
         f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}.tsv"
-    wildcard_constraints:
-        joint=r"\d+",
-        epochs=r"\d+",
     threads: 1
+    params:
+        train=to_dict(CFG.train),
+        code=code_hash("train_joint.py"),
     script:
         "../scripts/train_joint.py"
 
@@ -31,10 +30,13 @@ rule fig6:
         metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
     output:
         figure=report(f"{OUT}/figures/fig6.png", category="Training", caption="../report/fig6.rst"),
+    log:
+        f"{OUT}/logs/fig6.log",
+    benchmark:
+        f"{OUT}/benchmarks/fig6.tsv"
     params:
         epochs=EPOCHS,
         dpi=CFG.report.dpi,
-    log:
-        f"{OUT}/logs/fig6.log",
+        code=code_hash("fig6.py"),
     script:
         "../scripts/fig6.py"

@@ -1,20 +1,22 @@
 # Walking evaluations (Section 6): seeded trials of CM and of PM at every epoch milestone,
 # and the held-out pairs. One job per group of walks; each walk runs in a fresh world.
+# PM walks take the trained models as inputs: a changed or missing model reruns them.
 rule walk_cm_trials:
     input:
         urdf=rules.robot.output.urdf,
     output:
-        walks=cm_trials(),
-    params:
-        **WALK_PARAMS,
-        method="cm",
-        walk_set="trials",
-        epochs=None,
+        walks=expand(f"{OUT}/walks/cm/trial{{trial}}.npz", trial=TRIALS),
     log:
         f"{OUT}/logs/walks/cm_trials.log",
     benchmark:
         f"{OUT}/benchmarks/walks/cm_trials.tsv"
     threads: 1
+    params:
+        **WALK_PARAMS,
+        method="cm",
+        walk_set="trials",
+        epochs=None,
+        code=code_hash("walks.py"),
     script:
         "../scripts/walks.py"
 
@@ -22,22 +24,25 @@ rule walk_cm_trials:
 rule walk_pm_trials:
     input:
         urdf=rules.robot.output.urdf,
-        models=lambda wildcards: joint_models(wildcards.epochs),
+        metrics=lambda wildcards: joint_metrics(wildcards.epochs),
+        models=lambda wildcards: joint_folds(wildcards.epochs),
     output:
-        walks=pm_trials("{epochs}"),
+        walks=expand(
+            f"{OUT}/walks/pm/epochs{{epochs}}/trial{{trial}}.npz",
+            trial=TRIALS,
+            allow_missing=True,
+        ),
+    log:
+        f"{OUT}/logs/walks/pm_epochs{{epochs}}_trials.log",
+    benchmark:
+        f"{OUT}/benchmarks/walks/pm_epochs{{epochs}}_trials.tsv"
+    threads: 1
     params:
         **WALK_PARAMS,
         method="pm",
         walk_set="trials",
         epochs=lambda wildcards: int(wildcards.epochs),
-        models=f"{OUT}/models",
-    log:
-        f"{OUT}/logs/walks/pm_epochs{{epochs}}_trials.log",
-    benchmark:
-        f"{OUT}/benchmarks/walks/pm_epochs{{epochs}}_trials.tsv"
-    wildcard_constraints:
-        epochs=r"\d+",
-    threads: 1
+        code=code_hash("walks.py"),
     script:
         "../scripts/walks.py"
 
@@ -45,21 +50,24 @@ rule walk_pm_trials:
 rule walk_heldout:
     input:
         urdf=rules.robot.output.urdf,
-        models=lambda wildcards: joint_models(PM_EPOCHS) if wildcards.method == "pm" else [],
+        metrics=lambda wildcards: joint_metrics(PM_EPOCHS) if wildcards.method == "pm" else [],
+        models=lambda wildcards: joint_folds(PM_EPOCHS) if wildcards.method == "pm" else [],
     output:
-        walks=heldout("{method}"),
+        walks=expand(
+            f"{OUT}/walks/heldout/{{method}}/pair{{pair}}.npz",
+            pair=HELDOUT,
+            allow_missing=True,
+        ),
+    log:
+        f"{OUT}/logs/walks/heldout_{{method}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/walks/heldout_{{method}}.tsv"
+    threads: 1
     params:
         **WALK_PARAMS,
         method=lambda wildcards: wildcards.method,
         walk_set="heldout",
         epochs=lambda wildcards: PM_EPOCHS if wildcards.method == "pm" else None,
-        models=f"{OUT}/models",
-    log:
-        f"{OUT}/logs/walks/heldout_{{method}}.log",
-    benchmark:
-        f"{OUT}/benchmarks/walks/heldout_{{method}}.tsv"
-    wildcard_constraints:
-        method="cm|pm",
-    threads: 1
+        code=code_hash("walks.py"),
     script:
         "../scripts/walks.py"

@@ -1,6 +1,7 @@
 """Train one joint's fold models up to one epoch milestone (results/{exp}/models/...)."""
 
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -27,7 +28,7 @@ train_joint(
     cfg,
     milestone,
     snakemake.input.previous[0] if snakemake.input.previous else None,
-    snakemake.params.out_dir.format(joint=joint, epochs=milestone),
+    Path(snakemake.output.metrics).parent,  # the folder of every output of the job
     log=lambda line: print(line, file=sys.stderr, flush=True),
     threads=snakemake.threads,
 )

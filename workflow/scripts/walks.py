@@ -1,6 +1,7 @@
 """Walk one group of evaluation walks (results/{exp}/walks/...), one record per walk."""
 
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -15,13 +16,16 @@ configure(snakemake.params.backend, snakemake.threads)  # before anything import
 from paperrepro.config import EvalSetup, build  # noqa: E402
 from paperrepro.experiments.evaluation import run_walks  # noqa: E402
 
+# PM's models are this job's inputs, {models}/joint{j}/epochs{E}/metrics.json: their root is
+# the models directory the policy reads; CM has none.
+metrics = snakemake.input.get("metrics")
 summaries = run_walks(
     build(EvalSetup, snakemake.params.setup),
     snakemake.params.method,
     snakemake.params.walk_set,
     snakemake.input.urdf,
     snakemake.output.walks,
-    models_dir=snakemake.params.get("models"),
+    models_dir=str(Path(metrics[0]).parents[2]) if metrics else None,
     epochs=snakemake.params.epochs,
     log=lambda line: print(line, file=sys.stderr, flush=True),
 )
