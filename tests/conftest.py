@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -60,10 +61,54 @@ def snakemake_cli():
     return run_snakemake
 
 
+# What the workflow runs from: a checkout of its own, without tests, results or caches.
+WORKFLOW_SOURCES = ("Snakefile", "workflow", "config", "src", "docs/decisions.md")
+
+
+def copy_checkout(dest: Path) -> Path:
+    """Copy this repository's :data:`WORKFLOW_SOURCES` into ``dest`` (mtimes kept)."""
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in WORKFLOW_SOURCES:
+        source, target = REPO / name, dest / name
+        if source.is_dir():
+            shutil.copytree(source, target, ignore=ignore)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target)
+    return dest
+
+
+def run_checkout(checkout: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """The real ``snakemake`` in a copied checkout: its Snakefile, the checkout as working
+    directory, and its own ``src`` first on PYTHONPATH (so its package code is what runs)."""
+    return subprocess.run(
+        [SNAKEMAKE, "-s", str(checkout / "Snakefile"), "-d", str(checkout), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "PYTHONPATH": str(checkout / "src")},
+    )
+
+
 @pytest.fixture(scope="session")
-def tiny_results(tmp_path_factory) -> Path:
-    """``snakemake -c2 all`` on the tiny profile, once per session: ``results/tiny``."""
-    workdir = tmp_path_factory.mktemp("tiny")
-    run = run_snakemake(workdir, "-c2", "all", "--config", "profile=tiny")
+def checkout_cli():
+    """:func:`run_checkout`, for tests that drive a copied checkout."""
+    return run_checkout
+
+
+@pytest.fixture(scope="session")
+def tiny_checkout(tmp_path_factory) -> Path:
+    """A copied checkout after ``snakemake -c2 all`` on the tiny profile, once per session.
+
+    Tests read it, or copy it (``shutil.copytree``) to change code or delete outputs.
+    """
+    checkout = copy_checkout(tmp_path_factory.mktemp("tiny"))
+    run = run_checkout(checkout, "-c2", "all", "--config", "profile=tiny", timeout=3000)
     assert run.returncode == 0, run.stderr[-4000:]
-    return workdir / "results" / "tiny"
+    return checkout
+
+
+@pytest.fixture(scope="session")
+def tiny_results(tiny_checkout: Path) -> Path:
+    """The tiny run's outputs: ``results/tiny`` of :func:`tiny_checkout`."""
+    return tiny_checkout / "results" / "tiny"

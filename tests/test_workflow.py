@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import re
 import shutil
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -106,8 +109,10 @@ def test_paperrepro_command_checks_overrides_then_runs_snakemake(tmp_path: Path)
     ]
     dry = subprocess.run(
         [command, "profile=tiny", "datagen.runs=2", "--", "-n", "-d", str(tmp_path), "all"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert dry.returncode == 0, dry.stderr
     assert "results/tiny/runs/1.npz" in dry.stdout and "results/tiny/runs/2.npz" not in dry.stdout
 
@@ -164,14 +169,130 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
 
 
 def test_tiny_profile_is_complete_and_its_report_gathers_the_outputs(
-    snakemake, tiny_results: Path
+    checkout_cli, tiny_checkout: Path
 ) -> None:
-    workdir = tiny_results.parents[1]
-    dry = snakemake(workdir, "-n", "all", "--config", "profile=tiny")
+    dry = checkout_cli(tiny_checkout, "-n", "all", "--config", "profile=tiny")
     assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr
-    html = workdir / "report.html"
-    run = snakemake(workdir, "--report", str(html), "--config", "profile=tiny")
+    html = tiny_checkout / "report.html"
+    run = checkout_cli(tiny_checkout, "--report", str(html), "--config", "profile=tiny")
     assert run.returncode == 0, run.stderr[-2000:]
     text = html.read_text()
     for name in ("table5.csv", "table6.csv", "fig7.png", "fig8.png", "fig9.png", "pm_walk.gif"):
         assert name in text
+
+
+def test_outputs_keep_the_umask(tiny_results: Path) -> None:
+    # The workflow runs under pytest's umask; every output gets 0666 less it (not 0600).
+    umask = os.umask(0o022)
+    os.umask(umask)
+    expected = 0o666 & ~umask
+    outputs = [
+        "config.yaml",
+        "runs/0.npz",
+        "dataset/summary.json",
+        "models/joint0/epochs2/metrics.json",
+        "walks/cm/trial1.npz",
+        "tables/table5.csv",
+        "report.md",
+    ]
+    for name in outputs:
+        assert stat.S_IMODE((tiny_results / name).stat().st_mode) == expected, name
+
+
+# Which rule writes an output of results/{exp}/, by the start of its path.
+RULE_BY_PREFIX = {
+    "config.yaml": "resolved_config",
+    "robot/": "robot",
+    "runs/": "generate_run",
+    "dataset/": "clean_dataset",
+    "figures/fig3.": "fig3",
+    "models/": "train_joint",
+    "figures/fig6.": "fig6",
+    "walks/cm/": "walk_cm_trials",
+    "walks/pm/": "walk_pm_trials",
+    "walks/heldout/": "walk_heldout",
+    "tables/": "tables",
+    "figures/fig7.": "fig7_fig8",
+    "figures/fig8.": "fig7_fig8",
+    "figures/fig9.": "fig9",
+    "figures/pm_walk.": "gif",
+    "report.md": "report",
+}
+
+
+def rules_with_changed_params(checkout_cli, checkout: Path) -> set[str]:
+    """The rules ``snakemake --list-changes params`` names (through their output files)."""
+    run = checkout_cli(checkout, "--list-changes", "params", "--config", "profile=tiny")
+    assert run.returncode == 0, run.stderr[-2000:]
+    rules = set()
+    for line in run.stdout.split():
+        rel = line.removeprefix("results/tiny/")
+        matches = [rule for prefix, rule in RULE_BY_PREFIX.items() if rel.startswith(prefix)]
+        rules.add(matches[0] if matches else line)  # an unknown path fails the comparison
+    return rules
+
+
+def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    moved = tmp_path / "moved"
+    shutil.copytree(tiny_checkout, moved, symlinks=True)  # mtimes kept
+    dry = checkout_cli(moved, "-n", "all", "--config", "profile=tiny")
+    assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr, dry.stdout
+    assert rules_with_changed_params(checkout_cli, moved) == set()
+
+    def edited(module: str) -> set[str]:
+        path = moved / "src" / "paperrepro" / module
+        original = path.read_text()
+        path.write_text(original + "# a comment changes the code hash\n")
+        try:
+            return rules_with_changed_params(checkout_cli, moved)
+        finally:
+            path.write_text(original)
+
+    planning = edited("planning/com_qp.py")
+    runs = {"generate_run", "walk_cm_trials", "walk_pm_trials", "walk_heldout"}
+    assert runs <= planning, planning
+    assert not planning & {"resolved_config", "robot", "train_joint", "fig6"}, planning
+    assert edited("report/figures.py") == {"fig3", "fig6", "fig7_fig8", "fig9"}
+    trainer = edited("learning/trainer.py")
+    assert "train_joint" in trainer and "fig6" not in trainer, trainer
+    assert rules_with_changed_params(checkout_cli, moved) == set()
+
+
+TIMING_KEYS = {
+    "wall_seconds",
+    "train_seconds",
+    "steps_per_second",
+    "member_steps_per_second",
+    "us_per_member_step",
+}
+
+
+def test_deleted_model_and_metrics_files_are_regenerated(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    import json
+
+    work = tmp_path / "work"
+    shutil.copytree(tiny_checkout, work, symlinks=True)
+    models = work / "results" / "tiny" / "models"
+    fold = models / "joint0" / "epochs4" / "fold0.keras"
+    metrics = models / "joint1" / "epochs4" / "metrics.json"
+    before = json.loads(metrics.read_text())
+    fold.unlink()
+    metrics.unlink()
+    dry = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
+    assert dry.returncode == 0, dry.stderr[-2000:]
+    assert re.search(r"^train_joint\s+2$", dry.stdout, re.MULTILINE), dry.stdout
+    for wildcards in ("joint=0, epochs=4", "joint=1, epochs=4"):
+        assert wildcards in dry.stdout
+    run = checkout_cli(work, "-c2", "all", "--config", "profile=tiny", timeout=1800)
+    assert run.returncode == 0, run.stderr[-4000:]
+    assert fold.is_file()
+    after = json.loads(metrics.read_text())
+    assert {k: v for k, v in after.items() if k not in TIMING_KEYS} == {
+        k: v for k, v in before.items() if k not in TIMING_KEYS
+    }
+    again = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
+    assert "Nothing to be done" in again.stdout + again.stderr
