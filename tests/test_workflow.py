@@ -199,37 +199,31 @@ def test_outputs_keep_the_umask(tiny_results: Path) -> None:
         assert stat.S_IMODE((tiny_results / name).stat().st_mode) == expected, name
 
 
-# Which rule writes an output of results/{exp}/, by the start of its path.
-RULE_BY_PREFIX = {
-    "config.yaml": "resolved_config",
-    "robot/": "robot",
-    "runs/": "generate_run",
-    "dataset/": "clean_dataset",
-    "figures/fig3.": "fig3",
-    "models/": "train_joint",
-    "figures/fig6.": "fig6",
-    "walks/cm/": "walk_cm_trials",
-    "walks/pm/": "walk_pm_trials",
-    "walks/heldout/": "walk_heldout",
-    "tables/": "tables",
-    "figures/fig7.": "fig7_fig8",
-    "figures/fig8.": "fig7_fig8",
-    "figures/fig9.": "fig9",
-    "figures/pm_walk.": "gif",
-    "report.md": "report",
-}
+def dry_run_reasons(checkout_cli, checkout: Path) -> dict[str, set[str]]:
+    """A dry run's closing ``Reasons:`` section: reason (``params have changed since last
+    execution``, ``input files updated by another job``, ...) -> the rules it names.
 
-
-def rules_with_changed_params(checkout_cli, checkout: Path) -> set[str]:
-    """The rules ``snakemake --list-changes params`` names (through their output files)."""
-    run = checkout_cli(checkout, "--list-changes", "params", "--config", "profile=tiny")
+    (``snakemake --list-changes params`` cannot say this in Snakemake 9.27: it names one
+    output of every job that has recorded params, changed or not.)
+    """
+    run = checkout_cli(checkout, "-n", "all", "--config", "profile=tiny")
     assert run.returncode == 0, run.stderr[-2000:]
-    rules = set()
-    for line in run.stdout.split():
-        rel = line.removeprefix("results/tiny/")
-        matches = [rule for prefix, rule in RULE_BY_PREFIX.items() if rel.startswith(prefix)]
-        rules.add(matches[0] if matches else line)  # an unknown path fails the comparison
-    return rules
+    out = run.stdout + run.stderr
+    if "Nothing to be done" in out:
+        return {}
+    section = out.split("\nReasons:\n", 1)[1].splitlines()
+    reasons, reason = {}, None
+    for line in section[1:]:  # after "(check individual jobs above for details)"
+        if line.startswith("        "):
+            reasons[reason] = {rule.strip() for rule in line.split(",")}
+        elif line.startswith("    ") and line.endswith(":"):
+            reason = line.strip().removesuffix(":")
+        else:
+            break
+    return reasons
+
+
+PARAMS = "params have changed since last execution"
 
 
 def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
@@ -237,27 +231,30 @@ def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
 ) -> None:
     moved = tmp_path / "moved"
     shutil.copytree(tiny_checkout, moved, symlinks=True)  # mtimes kept
-    dry = checkout_cli(moved, "-n", "all", "--config", "profile=tiny")
-    assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr, dry.stdout
-    assert rules_with_changed_params(checkout_cli, moved) == set()
+    assert dry_run_reasons(checkout_cli, moved) == {}  # no absolute path in any param
 
-    def edited(module: str) -> set[str]:
+    def edited(module: str) -> dict[str, set[str]]:
         path = moved / "src" / "paperrepro" / module
         original = path.read_text()
         path.write_text(original + "# a comment changes the code hash\n")
         try:
-            return rules_with_changed_params(checkout_cli, moved)
+            return dry_run_reasons(checkout_cli, moved)
         finally:
             path.write_text(original)
 
+    # Params are compared only where no input changes: the rules downstream of a changed
+    # one rerun for their updated inputs instead.
     planning = edited("planning/com_qp.py")
-    runs = {"generate_run", "walk_cm_trials", "walk_pm_trials", "walk_heldout"}
-    assert runs <= planning, planning
-    assert not planning & {"resolved_config", "robot", "train_joint", "fig6"}, planning
-    assert edited("report/figures.py") == {"fig3", "fig6", "fig7_fig8", "fig9"}
+    assert {"generate_run", "walk_cm_trials", "walk_heldout"} <= planning[PARAMS], planning
+    rerun = set().union(*planning.values())
+    assert {"train_joint", "walk_pm_trials", "tables", "report"} <= rerun, planning
+    assert not rerun & {"resolved_config", "robot"}, planning
+    figures = edited("report/figures.py")
+    assert figures[PARAMS] == {"fig3", "fig6", "fig7_fig8", "fig9"}, figures
+    assert set().union(*figures.values()) == {"fig3", "fig6", "fig7_fig8", "fig9", "report", "all"}
     trainer = edited("learning/trainer.py")
-    assert "train_joint" in trainer and "fig6" not in trainer, trainer
-    assert rules_with_changed_params(checkout_cli, moved) == set()
+    assert trainer[PARAMS] == {"train_joint"}, trainer
+    assert dry_run_reasons(checkout_cli, moved) == {}
 
 
 TIMING_KEYS = {
