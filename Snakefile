@@ -14,14 +14,21 @@ include: "workflow/rules/walk.smk"
 include: "workflow/rules/report.smk"
 
 
+# Every output of the experiment is a target, intermediate ones too: a deleted run, model or
+# walk is regenerated (Snakemake does not rebuild a missing file that no target needs).
 rule all:
     default_target: True
     input:
         config=rules.resolved_config.output.config,
         urdf=rules.robot.output.urdf,
-        dataset=rules.clean_dataset.output.cycles,
+        runs=rules.clean_dataset.input.runs,
+        dataset=rules.clean_dataset.output,
         fig3=rules.fig3.output.figure,
+        models=expand(rules.train_joint.output, joint=JOINTS, epochs=EPOCHS),
         fig6=rules.fig6.output.figure,
+        walks_cm=rules.walk_cm_trials.output.walks,
+        walks_pm=all_pm_trials(),
+        heldout=[heldout("cm"), heldout("pm")],
         tables=rules.tables.output,
         figures=rules.fig7_fig8.output,
         fig9=rules.fig9.output.figure,
