@@ -142,5 +142,9 @@ def joint_metrics(epochs):
 
 
 def joint_folds(epochs):
-    """Every fold model of every joint at milestone ``epochs`` (a PM walk reads one each)."""
-    return expand(rules.train_joint.output.folds, joint=JOINTS, epochs=epochs)
+    """The fold models a PM walk at milestone ``epochs`` reads: fold ``eval.fold`` of each
+    joint, or every fold where ``eval.fold_rule=best`` picks each joint's by its metrics."""
+    folds = rules.train_joint.output.folds
+    if CFG.eval.fold_rule != "best":
+        folds = [folds[CFG.eval.fold]]
+    return expand(folds, joint=JOINTS, epochs=epochs)
