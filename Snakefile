@@ -24,9 +24,7 @@ rule all:
         runs=rules.clean_dataset.input.runs,
         dataset=rules.clean_dataset.output,
         fig3=rules.fig3.output.figure,
-        # An input function: Snakemake 9.27 hashes a rule's named list once per file in it
-        # when looking up its dependencies (quadratic: 80640 models in the paper profile).
-        models=lambda wildcards: expand(rules.train_joint.output, joint=JOINTS, epochs=EPOCHS),
+        models=all_models,
         fig6=rules.fig6.output.figure,
         walks_cm=rules.walk_cm_trials.output.walks,
         walks_pm=all_pm_trials(),
