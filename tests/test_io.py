@@ -1,11 +1,13 @@
 """File IO at the pipeline's edges: damaged archives, format tags and read-only outputs are
-one-line errors naming the file or directory."""
+one-line errors naming the file or directory; atomic writes keep the user's umask and leave
+nothing half-written."""
 
 from __future__ import annotations
 
 import json
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -15,7 +17,14 @@ import numpy as np
 import pytest
 
 import paperrepro
-from paperrepro.io import NotWritableError, load_npz, save_npz, write_text
+from paperrepro.io import (
+    NotWritableError,
+    atomic_path,
+    atomic_write,
+    load_npz,
+    save_npz,
+    write_text,
+)
 
 
 class RecordError(ValueError):
@@ -166,3 +175,39 @@ def test_a_read_only_output_directory_is_one_line_naming_it() -> None:
     finally:
         results.chmod(0o755)
         shutil.rmtree(folder)
+
+
+@pytest.fixture
+def umask():
+    """Set the process umask for one test, and restore the previous one afterwards."""
+    previous = os.umask(0o022)
+    yield os.umask
+    os.umask(previous)
+
+
+def mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.mark.parametrize(("mask", "expected"), [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_written_files_get_the_mode_of_the_umask(tmp_path, umask, mask, expected) -> None:
+    umask(mask)
+    write_text(tmp_path / "a.txt", "text\n")
+    save_npz(tmp_path / "b.npz", x=np.arange(3))
+    with atomic_write(tmp_path / "c.bin", "wb") as handle:
+        handle.write(b"\x00")
+    with atomic_path(tmp_path / "d.keras") as path:
+        path.write_bytes(b"\x00")
+    for name in ("a.txt", "b.npz", "c.bin", "d.keras"):
+        assert mode(tmp_path / name) == expected, name
+
+
+def test_a_failed_write_leaves_the_previous_file_and_no_temporary(tmp_path, umask) -> None:
+    umask(0o022)
+    target = tmp_path / "out.txt"
+    write_text(target, "old\n")
+    with pytest.raises(RuntimeError, match="interrupted"), atomic_write(target) as handle:
+        handle.write("new, half-written")
+        raise RuntimeError("interrupted")
+    assert target.read_text() == "old\n" and mode(target) == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import re
+import shutil
+import stat
 from pathlib import Path
 
 import pytest
@@ -172,14 +176,127 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
 
 
 def test_tiny_profile_is_complete_and_its_report_gathers_the_outputs(
-    snakemake, tiny_results: Path
+    checkout_cli, tiny_checkout: Path
 ) -> None:
-    workdir = tiny_results.parents[1]
-    dry = snakemake(workdir, "-n", "all", "--config", "profile=tiny")
+    dry = checkout_cli(tiny_checkout, "-n", "all", "--config", "profile=tiny")
     assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr
-    html = workdir / "report.html"
-    run = snakemake(workdir, "--report", str(html), "--config", "profile=tiny")
+    html = tiny_checkout / "report.html"
+    run = checkout_cli(tiny_checkout, "--report", str(html), "--config", "profile=tiny")
     assert run.returncode == 0, run.stderr[-2000:]
     text = html.read_text()
     for name in ("table5.csv", "table6.csv", "fig7.png", "fig8.png", "fig9.png", "pm_walk.gif"):
         assert name in text
+
+
+def test_outputs_keep_the_umask(tiny_results: Path) -> None:
+    # The workflow runs under pytest's umask; every output gets 0666 less it (not 0600).
+    umask = os.umask(0o022)
+    os.umask(umask)
+    expected = 0o666 & ~umask
+    outputs = [
+        "config.yaml",
+        "runs/0.npz",
+        "dataset/summary.json",
+        "models/joint0/epochs2/metrics.json",
+        "walks/cm/trial1.npz",
+        "tables/table5.csv",
+        "report.md",
+    ]
+    for name in outputs:
+        assert stat.S_IMODE((tiny_results / name).stat().st_mode) == expected, name
+
+
+def dry_run_reasons(checkout_cli, checkout: Path) -> dict[str, set[str]]:
+    """A dry run's closing ``Reasons:`` section: reason (``params have changed since last
+    execution``, ``input files updated by another job``, ...) -> the rules it names.
+
+    (``snakemake --list-changes params`` cannot say this in Snakemake 9.27: it names one
+    output of every job that has recorded params, changed or not.)
+    """
+    run = checkout_cli(checkout, "-n", "all", "--config", "profile=tiny")
+    assert run.returncode == 0, run.stderr[-2000:]
+    out = run.stdout + run.stderr
+    if "Nothing to be done" in out:
+        return {}
+    section = out.split("\nReasons:\n", 1)[1].splitlines()
+    reasons, reason = {}, None
+    for line in section[1:]:  # after "(check individual jobs above for details)"
+        if line.startswith("        "):
+            reasons[reason] = {rule.strip() for rule in line.split(",")}
+        elif line.startswith("    ") and line.endswith(":"):
+            reason = line.strip().removesuffix(":")
+        else:
+            break
+    return reasons
+
+
+PARAMS = "params have changed since last execution"
+
+
+def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    moved = tmp_path / "moved"
+    shutil.copytree(tiny_checkout, moved, symlinks=True)  # mtimes kept
+    assert dry_run_reasons(checkout_cli, moved) == {}  # no absolute path in any param
+
+    def edited(module: str) -> dict[str, set[str]]:
+        path = moved / "src" / "paperrepro" / module
+        original = path.read_text()
+        path.write_text(original + "# a comment changes the code hash\n")
+        try:
+            return dry_run_reasons(checkout_cli, moved)
+        finally:
+            path.write_text(original)
+
+    # Params are compared only where no input changes: the rules downstream of a changed
+    # one rerun for their updated inputs instead.
+    planning = edited("planning/com_qp.py")
+    assert {"generate_run", "walk_cm_trials", "walk_heldout"} <= planning[PARAMS], planning
+    rerun = set().union(*planning.values())
+    assert {"train_joint", "walk_pm_trials", "tables", "report"} <= rerun, planning
+    assert not rerun & {"resolved_config", "robot"}, planning
+    figures = edited("report/figures.py")
+    assert figures[PARAMS] == {"fig3", "fig6", "fig7_fig8", "fig9"}, figures
+    assert set().union(*figures.values()) == {"fig3", "fig6", "fig7_fig8", "fig9", "report", "all"}
+    trainer = edited("learning/trainer.py")
+    assert trainer[PARAMS] == {"train_joint"}, trainer
+    assert dry_run_reasons(checkout_cli, moved) == {}
+
+
+TIMING_KEYS = {
+    "wall_seconds",
+    "train_seconds",
+    "steps_per_second",
+    "member_steps_per_second",
+    "us_per_member_step",
+}
+
+
+def test_deleted_model_and_metrics_files_are_regenerated(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    import json
+
+    work = tmp_path / "work"
+    shutil.copytree(tiny_checkout, work, symlinks=True)
+    models = work / "results" / "tiny" / "models"
+    fold = models / "joint0" / "epochs4" / "fold0.keras"
+    metrics = models / "joint1" / "epochs4" / "metrics.json"
+    before = json.loads(metrics.read_text())
+    fold.unlink()
+    metrics.unlink()
+    dry = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
+    assert dry.returncode == 0, dry.stderr[-2000:]
+    assert re.search(r"^train_joint\s+2$", dry.stdout, re.MULTILINE), dry.stdout
+    for wildcards in ("joint=0, epochs=4", "joint=1, epochs=4"):
+        assert wildcards in dry.stdout
+    run = checkout_cli(work, "-c2", "all", "--config", "profile=tiny", timeout=1800)
+    assert run.returncode == 0, run.stderr[-4000:]
+    assert fold.is_file()
+    after = json.loads(metrics.read_text())
+    assert {k: v for k, v in after.items() if k not in TIMING_KEYS} == {
+        k: v for k, v in before.items() if k not in TIMING_KEYS
+    }
+    again = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
+    assert "Nothing to be done" in again.stdout + again.stderr

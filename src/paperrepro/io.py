@@ -15,35 +15,23 @@ from pathlib import Path
 from typing import IO
 
 
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file beside ``path`` and move it onto ``path`` only on success.
-
-    An exception or an interruption inside the block leaves ``path`` untouched (a previous
-    version stays, a missing one stays missing) and removes the temporary file.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, mode) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+def _plain_mode() -> int:
+    """The mode a plain ``open`` gives a new file: 0666 less the umask."""
+    umask = os.umask(0o077)  # the umask can only be read by setting it: set it back at once
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary file name beside ``path`` (same suffix), moved onto ``path`` on success.
 
-    For writers that take a file name rather than a handle (``keras.saving.save_model`` wants
-    a ``.keras`` name). The block writes to the yielded path; an exception or an
-    interruption leaves ``path`` untouched and removes the temporary file.
+    The block writes to the yielded path (for writers that take a file name, such as
+    ``keras.saving.save_model``, which wants a ``.keras`` name). An exception or an
+    interruption leaves ``path`` untouched (a previous version stays, a missing one stays
+    missing) and removes the temporary file. The file gets the mode a plain ``open`` would
+    give it (0666 less the umask), not mkstemp's private 0600, so results on a shared machine
+    stay readable to whom the user's umask allows.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -54,12 +42,21 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, _plain_mode())
         with open(tmp, "rb") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
+    """:func:`atomic_path`, opened: a handle on the temporary file, which replaces ``path``
+    only when the block completes."""
+    with atomic_path(path) as tmp, open(tmp, mode) as handle:
+        yield handle
 
 
 class NotWritableError(PermissionError):

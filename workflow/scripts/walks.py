@@ -1,6 +1,7 @@
 """Walk one group of evaluation walks (results/{exp}/walks/...), one record per walk."""
 
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -18,13 +19,16 @@ from paperrepro.io import log_to_stderr  # noqa: E402
 
 log_to_stderr(quiet=("paperrepro.sim.walker",))  # one line per walk, not per cycle
 
+# PM's models are this job's inputs, {models}/joint{j}/epochs{E}/metrics.json: their root is
+# the models directory the policy reads; CM has none.
+metrics = snakemake.input.get("metrics")
 summaries = run_walks(
     build(EvalSetup, snakemake.params.setup),
     snakemake.params.method,
     snakemake.params.walk_set,
     snakemake.input.urdf,
     snakemake.output.walks,
-    models_dir=snakemake.params.get("models"),
+    models_dir=str(Path(metrics[0]).parents[2]) if metrics else None,
     epochs=snakemake.params.epochs,
 )
 reached = sum(s.status == "reached" for s in summaries)
