@@ -36,6 +36,8 @@ def test_default_composes_to_typed_config(cfg: Config) -> None:
     assert isinstance(cfg.planner.qp.zmp_margin, float)
     assert isinstance(cfg.datagen.runs, int) and cfg.datagen.runs == 200  # paper: 400
     assert cfg.eval.goal == (0.0, -0.25) and cfg.eval.stop_distance == 0.15
+    assert cfg.eval.stop_rule == "algorithm1"  # Algorithm 1 as printed
+    assert compose(["eval.stop_rule=fresh"]).eval.stop_rule == "fresh"
 
 
 def test_paper_profile_sets_the_papers_protocol() -> None:
@@ -85,6 +87,7 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["sim.actuator=pd_torque"], None, ["sim.physics_hz=180", "pd_torque", ">= 240"]),
         (["eval.heldout_seed=0"], None, ["eval.heldout_seed=0", "datagen.seed=0"]),
         (["eval.fold=4"], None, ["eval.fold=4", "n_repeats = 4"]),
+        (["eval.stop_rule=before"], None, ["eval.stop_rule", "'before'", "'algorithm1', 'fresh'"]),
         # The rules found accepted before and failing later, in a job or in the data.
         (["sim.physics_hz=100"], None, ["sim.physics_hz=100", "multiple", "control_rate_hz=60"]),
         (["planner.gait.control_rate_hz=50"], None, ["sim.physics_hz=180", "control_rate_hz=50"]),

@@ -15,6 +15,11 @@ target_noise: 0.002           # rad, sd of the noise on every commanded joint ta
 epochs: 5000                  # Table 5's PM milestone (the paper's best); the nearest of train.epochs
 fold_rule: fixed              # fixed: fold `fold` for every joint; best: each joint's lowest RMSE
 fold: 0
+# Algorithm 1's stop test. algorithm1: as printed, |G - S| of the S read at the cycle's start,
+# tested after the cycle (the walk ends one cycle after first starting one within
+# stop_distance); fresh: of the S measured after each cycle (one cycle earlier). The dataset's
+# runs stop fresh. Each walk also reports the fresh rule's D, cycles and time.
+stop_rule: algorithm1
 # Beyond the paper: seeded start/goal pairs that no training run used.
 heldout_pairs: 20
 heldout_seed: 1               # a stream other than datagen.seed

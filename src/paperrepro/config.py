@@ -218,6 +218,11 @@ class TrainConfig:
     seed: Seed = Field(description="weight initialisation and shuffle seed")
 
 
+# Algorithm 1's stop test as printed (steps 2 and 5: the S read before the cycle) or on a
+# fresh S after each cycle (one cycle earlier); see docs/decisions.md.
+StopRule = Literal["algorithm1", "fresh"]
+
+
 @dataclass(frozen=True, config=SCHEMA)
 class WalkLimits:
     """The part of ``eval`` every walk obeys: the evaluation walk and Algorithm 1's stop rules.
@@ -246,6 +251,10 @@ class EvalConfig(WalkLimits):
     epochs: Integer = Field(ge=1, le=100000, description="PM milestone of Table 5 (nearest)")
     fold_rule: Literal["fixed", "best"] = Field(description="fixed: eval.fold; best: lowest RMSE")
     fold: Integer = Field(ge=0, le=100000, description="the fold under fold_rule=fixed")
+    stop_rule: StopRule = Field(
+        description="algorithm1: |G - S| of the S read at the cycle's start, tested after it; "
+        "fresh: of the S measured after each cycle"
+    )
     heldout_pairs: Integer = Field(ge=0, le=10000, description="held-out start/goal pairs")
     heldout_seed: Seed = Field(description="their stream; must differ from datagen.seed")
 
@@ -762,6 +771,7 @@ __all__ = [
     "ReportConfig",
     "RobotConfig",
     "SimConfig",
+    "StopRule",
     "TrainConfig",
     "WalkLimits",
     "WalkSetup",

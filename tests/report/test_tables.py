@@ -63,6 +63,10 @@ def test_table5_means_are_the_means_of_the_trials(walks):
         mean = mean_row(df, method)[numeric].astype(float)
         np.testing.assert_allclose(mean, trials[numeric].astype(float).mean(), atol=1e-4)
     assert mean_row(df, "pm")["D_cm"] == pytest.approx(6.5)
+    assert cm["D_fresh_cm"] == pytest.approx(15.0) and cm["cycles_fresh"] == 6
+    assert cm["T_paced_fresh_s"] == pytest.approx(cm["T_paced_s"] - 4.0, abs=1e-4)
+    assert (cm["D_along_cm"], cm["D_across_cm"], cm["D_stance_cm"]) == pytest.approx((-10, 0, 10))
+    assert set(df["stop_rule"]) == {"algorithm1"}
     assert t_ratio(df, "T_paced_s") == pytest.approx(37.0 / 20.1, abs=1e-3)
 
 
@@ -129,8 +133,10 @@ def test_markdown_tables_have_consistent_columns(walks, has_row):
         counts = cell_counts(text)
         assert len(counts) >= 3 and len(set(counts)) == 1, counts
     t5 = table5_markdown(table5(cm, pm))
-    assert cell_counts(t5)[0] == 13
-    assert has_row(t5, ["mean", "2/3 reached", "10.0000"])
+    assert cell_counts(t5)[0] == 19
+    # D and cycles under the walks' rule, then where the fresh rule ends the same walks.
+    assert has_row(t5, ["mean", "2/3 reached", "10.0000", "7.0", "15.0000", "6.0"])
+    assert "stop rule (algorithm1)" in t5
     assert "paper 2.06" in t5 and f"paced {37.0 / 20.1:.3f}" in t5
     assert has_row(t5, ["6", "n/a", "n/a"])  # PM has a trial CM has not
 

@@ -143,7 +143,7 @@ def perturbed_walk(
         policy = NoisyTargets(policy, pert.target_noise, pert.seed)
     rate = setup.planner.gait.control_rate_hz
     with World(setup.sim, robot, urdf, rate, gui=gui) as world:
-        return walk(world, policy, setup.eval, start, goal, angles)
+        return walk(world, policy, setup.eval, start, goal, angles, setup.eval.stop_rule)
 
 
 def run_walks(

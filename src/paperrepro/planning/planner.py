@@ -130,7 +130,7 @@ class CrawlPlanner:
 
     def stance_centre(self, feet: np.ndarray) -> np.ndarray:
         """Where the body origin would be were the measured feet ``(4, 3)`` nominal (m)."""
-        return np.asarray(feet)[:, :2].mean(axis=0) - self.stance.centre_offset
+        return self.stance.centre(feet)
 
     def candidates(self, distance: float) -> list[Candidate]:
         m = self.cfg.miqp

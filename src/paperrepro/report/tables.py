@@ -40,6 +40,14 @@ TABLE5_VALUES = {
     "sim_time_s": ("sim_time_s", 1.0),
     "cycles": ("cycles", 1.0),
     "plan_ms_median": ("plan_ms_median", 1.0),
+    # D decomposed, and where the fresh stop rule ends the same walks (the walks' own under it).
+    "D_along_cm": ("D_along_m", 100.0),
+    "D_across_cm": ("D_across_m", 100.0),
+    "D_stance_cm": ("D_stance_m", 100.0),
+    "D_fresh_cm": ("D_fresh_m", 100.0),
+    "cycles_fresh": ("cycles_fresh", 1.0),
+    "sim_time_fresh_s": ("sim_time_fresh_s", 1.0),
+    "T_paced_fresh_s": ("T_paced_fresh_s", 1.0),
 }
 # Table 6's columns and the relative-orientation keys they come from.
 TABLE6_KEYS = {
@@ -155,12 +163,14 @@ def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
     n = len(summaries)
     values = {col: column_values(summaries, col) for col in TABLE5_VALUES}
     statuses = [s.status.value for s in summaries]
+    rules = sorted({s.stop_rule for s in summaries})
     trials = pd.DataFrame(
         {
             "method": method,
             "trial": pd.Series(range(1, n + 1), dtype=object),
             "epochs": summary_values(summaries, "epochs"),
             "status": statuses,
+            "stop_rule": [s.stop_rule for s in summaries],
             **values,
             "paper_D_cm": _paper_column(paper.TABLE5_D_CM[method], n),
             "paper_T_s": _paper_column(paper.TABLE5_T_S[method], n),
@@ -172,6 +182,7 @@ def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
         "trial": "mean",
         "epochs": trials["epochs"].iloc[0],
         "status": reached_label(statuses),
+        "stop_rule": "+".join(rules),
         **trials[numeric].mean().to_dict(),
         "paper_D_cm": paper.TABLE5_MEAN_D_CM[method],
         "paper_T_s": paper.TABLE5_MEAN_T_S[method],
@@ -183,11 +194,15 @@ def table5(cm: Sequence[Summary], pm: Sequence[Summary]) -> pd.DataFrame:
     """Table 5: one row per (method, trial), then a ``mean`` row per method.
 
     Columns: method, trial (1-based in the given order, or ``"mean"``), epochs (NaN for CM),
-    status (of the mean row: ``"k/n reached"``), D_cm, T_wall_s (wall time of the walk),
-    T_paced_s (simulated time + compute: the walk at real-time pacing, the comparable of the
-    paper's T), compute_s, physics_s, other_s, sim_time_s (s), cycles, plan_ms_median (ms),
-    and the paper's paper_D_cm and paper_T_s for that trial or mean. Rounded to 4 decimals;
-    the means are those of the unrounded trials, skipping NaN.
+    status (of the mean row: ``"k/n reached"``), stop_rule (the walk's; of the mean row, the
+    rules joined by ``+``), D_cm, T_wall_s (wall time of the walk), T_paced_s (simulated time +
+    compute: the walk at real-time pacing, the comparable of the paper's T), compute_s,
+    physics_s, other_s, sim_time_s (s), cycles, plan_ms_median (ms), D_along_cm and
+    D_across_cm (D resolved along and across the start-goal line, signed as in
+    :class:`paperrepro.sim.walker.WalkSummary`), D_stance_cm (the stance centre's distance),
+    D_fresh_cm, cycles_fresh, sim_time_fresh_s and T_paced_fresh_s (where the ``fresh`` stop
+    rule ends the same walk), and the paper's paper_D_cm and paper_T_s for that trial or mean.
+    Rounded to 4 decimals; the means are those of the unrounded trials, skipping NaN.
     """
     df = pd.concat([_table5_method(cm, "cm"), _table5_method(pm, "pm")], ignore_index=True)
     return df.round(DIGITS)
@@ -298,30 +313,38 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 def table5_markdown(df: pd.DataFrame) -> str:
     """Table 5 in Markdown, CM and PM side by side as in the paper, then the CM/PM T ratio.
 
-    Per method: status, our D (cm), our wall and paced T (s), and the paper's D and T.
+    Per method: status, our D (cm) and cycles under the walks' stop rule, D and cycles where
+    the ``fresh`` rule ends the same walks, our wall and paced T (s), and the paper's D and T.
     """
     by_method = {m: df[df["method"] == m].set_index("trial") for m in ("cm", "pm")}
     trials = sorted({t for part in by_method.values() for t in part.index if t != "mean"})
     order = [*trials, "mean"]
-    cells = (
-        ("status", "status"),
-        ("D", "D_cm"),
-        ("T wall", "T_wall_s"),
-        ("T paced", "T_paced_s"),
-        ("paper D", "paper_D_cm"),
-        ("paper T", "paper_T_s"),
+    cells = (  # (header, column, decimals)
+        ("status", "status", DIGITS),
+        ("D", "D_cm", DIGITS),
+        ("cycles", "cycles", 1),
+        ("D fresh", "D_fresh_cm", DIGITS),
+        ("cycles fresh", "cycles_fresh", 1),
+        ("T wall", "T_wall_s", DIGITS),
+        ("T paced", "T_paced_s", DIGITS),
+        ("paper D", "paper_D_cm", DIGITS),
+        ("paper T", "paper_T_s", DIGITS),
     )
-    header = ["trial"] + [f"{m.upper()} {name}" for m in by_method for name, _ in cells]
+    header = ["trial"] + [f"{m.upper()} {name}" for m in by_method for name, _, _ in cells]
     aligned = {m: part.reindex(order) for m, part in by_method.items()}
     rows = [
-        [str(t)] + [fmt(aligned[m].at[t, col]) for m in by_method for _, col in cells]
+        [str(t)]
+        + [fmt(aligned[m].at[t, col], digits) for m in by_method for _, col, digits in cells]
         for t in order
     ]
     wall, paced = t_ratio(df, "T_wall_s"), t_ratio(df, "T_paced_s")
+    rules = "+".join(sorted(set(df["stop_rule"])))
     return (
-        "D in cm, T in s. T wall: wall-clock time of our walk; T paced: simulated time plus "
-        "planning or inference time, the walk at real-time pacing (the paper's T was measured "
-        "in Gazebo at real time).\n\n"
+        f"D in cm, T in s. D, cycles and T under the walks' stop rule ({rules}); D fresh and "
+        "cycles fresh: where the fresh rule (|G - S| tested on the S measured after each "
+        "cycle) ends the same walks. T wall: wall-clock time of our walk; T paced: simulated "
+        "time plus planning or inference time, the walk at real-time pacing (the paper's T was "
+        "measured in Gazebo at real time).\n\n"
         + markdown_table(header, rows)
         + f"\nCM/PM ratio of mean T: wall {fmt(wall, 3)}, paced {fmt(paced, 3)}; "
         f"paper {paper.CM_PM_T_RATIO:.2f} "

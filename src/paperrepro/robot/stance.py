@@ -34,6 +34,11 @@ class Stance:
     body_height: float
     foot_height: float
 
+    def centre(self, feet: np.ndarray) -> np.ndarray:
+        """The stance centre ``(2,)`` (m): where the body origin would be were the feet
+        ``(4, 3)`` (m) nominal."""
+        return np.asarray(feet)[:, :2].mean(axis=0) - self.centre_offset
+
 
 def nominal_stance(robot: RobotConfig, model: RobotModel, gait: GaitConfig) -> Stance:
     """The nominal stance of the robot at the gait's hip height and reach (limits checked)."""

@@ -1,11 +1,19 @@
 """The closed-loop walk of Algorithm 1: read S from the simulator, plan a cycle, execute it.
 
 A policy (:mod:`paperrepro.sim.policies`: CM, the planner online; PM, the joint models) maps
-the measured state and the goal to one cycle of joint targets. The walk
-stops when the base is within ``eval.stop_distance`` of the goal (``reached``), when the
-simulated time reaches ``eval.time_limit`` (``time_limit``), when the body tilts or sinks
-past the fall limits (``fell``), or when the policy cannot produce a cycle (``failed``, with
-the planner's or the IK's one-line reason). Each cycle logs one progress line at INFO.
+the measured state and the goal to one cycle of joint targets. The walk ends ``reached`` by
+its stop rule (``eval.stop_rule``): ``algorithm1``, as Algorithm 1 prints it, tests after each
+cycle |G - S| of the S read at that cycle's start (step 2, tested at step 5), so the walk ends
+after executing the first cycle that started within ``eval.stop_distance``; ``fresh`` tests
+the S measured before each cycle and stops one cycle earlier (and walks no cycle from a start
+already within the distance). It ends ``time_limit`` when the simulated time reaches
+``eval.time_limit``, ``fell`` when the body tilts or sinks past the fall limits, and
+``failed`` when the policy cannot produce a cycle (with the planner's or the IK's one-line
+reason). Each cycle logs one progress line at INFO.
+
+Up to the point where the fresh rule stops, an ``algorithm1`` walk is the ``fresh`` walk (a
+fresh world and seeded noise make every walk deterministic), so each walk also reports the
+fresh rule's end (:attr:`WalkResult.fresh_cycles`).
 """
 
 from __future__ import annotations
@@ -15,16 +23,19 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
-from typing import Any, Protocol, Self
+from typing import Any, Protocol, Self, get_args
 
 import numpy as np
 
-from paperrepro.config import WalkLimits
+from paperrepro.config import StopRule, WalkLimits
 from paperrepro.planning.planner import CyclePlan, PlanningError
 from paperrepro.robot.kinematics import JointLimitError, UnreachableError
 from paperrepro.sim.world import Execution, Measurement, World
 
 log = logging.getLogger(__name__)
+
+
+STOP_RULES: tuple[str, ...] = get_args(StopRule)
 
 
 class WalkStatus(StrEnum):
@@ -63,7 +74,15 @@ class CycleRecord:
 class WalkSummary:
     """A walk's figures (:meth:`WalkResult.summary`): distances in m, times in s, angles in rad.
 
-    ``start``, ``goal`` and ``final`` are (x, y) m; ``D_m`` is D; ``T_s`` the wall time of the
+    ``start``, ``goal`` and ``final`` are (x, y) m; ``stop_rule`` the rule the walk stopped by;
+    ``D_m`` is D, the final base position's distance to the goal, resolved along the unit
+    vector u from start to goal as ``D_along_m`` (signed: negative short of the goal, positive
+    past it) and across it as ``D_across_m`` (signed: positive to the left of the direction of
+    travel, i.e. u turned +90 deg about z), both None when start and goal coincide;
+    ``D_stance_m`` is the final stance centre's distance to the goal. ``D_fresh_m``,
+    ``cycles_fresh``, ``sim_time_fresh_s`` and ``T_paced_fresh_s`` are D, the cycles, the
+    simulated time and T paced where the ``fresh`` rule ends the same walk (the walk's own
+    under ``fresh``). ``T_s`` the wall time of the
     walk loop, of which ``compute_s`` planning or inference, ``physics_s`` physics and
     ``other_s`` the rest; ``T_paced_s`` the simulated time plus the compute; ``cycles`` the
     cycles executed and ``plan_ms_median`` their median compute (ms). The roll and pitch
@@ -78,7 +97,15 @@ class WalkSummary:
     start: tuple[float, ...]
     goal: tuple[float, ...]
     final: tuple[float, ...]
+    stop_rule: str
     D_m: float
+    D_along_m: float | None
+    D_across_m: float | None
+    D_stance_m: float
+    D_fresh_m: float
+    cycles_fresh: int
+    sim_time_fresh_s: float
+    T_paced_fresh_s: float
     T_s: float
     compute_s: float
     physics_s: float
@@ -122,6 +149,10 @@ class WalkSummary:
                 f"status={values['status']!r}: expected one of {[s.value for s in WalkStatus]}"
             )
         values["status"] = WalkStatus(values["status"])
+        if values["stop_rule"] not in STOP_RULES:
+            raise ValueError(
+                f"stop_rule={values['stop_rule']!r}: expected one of {list(STOP_RULES)}"
+            )
         for name in _POINTS:
             values[name] = tuple(values[name])
         return cls(**values)
@@ -142,11 +173,37 @@ class WalkResult:
     physics_s: float  # of which physics
     sim_time_s: float  # simulated time of the walk (settling excluded)
     cycles: list[CycleRecord] = field(repr=False)
+    stop_rule: StopRule  # the rule this walk stopped by
+    final_stance: np.ndarray  # (2,) stance centre at the end (m)
+    # Cycles the fresh rule would have walked (all of them when it does not stop the walk).
+    fresh_cycles: int
 
     @property
     def distance_m(self) -> float:
         """D: distance from the final base position to the goal (m)."""
         return float(np.hypot(*(self.goal - self.final)))
+
+    def along_across_m(self) -> tuple[float, float] | None:
+        """The final error ``final - goal`` (m) along and across the start-goal line (signs as
+        in :class:`WalkSummary`), or None when start and goal coincide."""
+        line = self.goal - self.start
+        length = float(np.hypot(*line))
+        if length == 0.0:
+            return None
+        u = line / length
+        error = self.final - self.goal
+        return float(u @ error), float(u[0] * error[1] - u[1] * error[0])
+
+    @property
+    def fresh_end(self) -> tuple[np.ndarray, float, float]:
+        """Where the fresh rule ends this walk: the base position (2,) m, the simulated time
+        and the compute (s) of its first :attr:`fresh_cycles` cycles."""
+        k = self.fresh_cycles
+        compute = sum(c.command.compute_s for c in self.cycles[:k])
+        if k == len(self.cycles):
+            return self.final, self.sim_time_s, compute
+        begin = self.cycles[0].start.sim_time_s
+        return self.cycles[k].start.base_pos[:2], self.cycles[k].start.sim_time_s - begin, compute
 
     @property
     def paced_s(self) -> float:
@@ -180,6 +237,8 @@ class WalkResult:
         plan_ms = [1e3 * c.command.compute_s for c in self.cycles]
 
         rpy0 = self.start_rpy
+        along_across = self.along_across_m()
+        fresh_final, fresh_sim_s, fresh_compute_s = self.fresh_end
 
         def extreme(fn, column: int, relative: bool = False) -> float | None:
             if not len(pose):
@@ -192,7 +251,15 @@ class WalkResult:
             start=tuple(self.start.tolist()),
             goal=tuple(self.goal.tolist()),
             final=tuple(round(float(v), 5) for v in self.final),
+            stop_rule=self.stop_rule,
             D_m=round(self.distance_m, 5),
+            D_along_m=None if along_across is None else round(along_across[0], 5),
+            D_across_m=None if along_across is None else round(along_across[1], 5),
+            D_stance_m=round(float(np.hypot(*(self.goal - self.final_stance))), 5),
+            D_fresh_m=round(float(np.hypot(*(self.goal - fresh_final))), 5),
+            cycles_fresh=self.fresh_cycles,
+            sim_time_fresh_s=round(fresh_sim_s, 4),
+            T_paced_fresh_s=round(fresh_sim_s + fresh_compute_s, 4),
             T_s=round(self.wall_s, 4),
             compute_s=round(self.compute_s, 4),
             physics_s=round(self.physics_s, 4),
@@ -222,22 +289,31 @@ def walk(
     start: np.ndarray,
     goal: np.ndarray,
     initial_angles: np.ndarray,
+    stop_rule: StopRule = "fresh",
 ) -> WalkResult:
     """Walk from ``start`` to ``goal`` (m, (x, y)) in ``world`` under ``policy``, within
-    Algorithm 1's ``limits`` (stop distance, time limit, fall limits)."""
+    Algorithm 1's ``limits`` (stop distance, time limit, fall limits), stopping by
+    ``stop_rule`` (see the module docstring). The evaluations pass ``eval.stop_rule``; the
+    dataset's runs take the default, ``fresh``."""
+    if stop_rule not in STOP_RULES:
+        raise ValueError(f"stop_rule={stop_rule!r}: expected one of {list(STOP_RULES)}")
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     ev = limits
     state = world.reset(start, 0.0, initial_angles)
     t_begin, sim_begin = time.perf_counter(), state.sim_time_s
     cycles: list[CycleRecord] = []
+    fresh_cycles: int | None = None
     status = WalkStatus.TIME_LIMIT
     reason = f"simulated time reached eval.time_limit={ev.time_limit:g} s"
     while state.sim_time_s - sim_begin < ev.time_limit:
         left = float(np.hypot(*(goal - state.base_pos[:2])))
-        if left < ev.stop_distance:
-            status, reason = WalkStatus.REACHED, f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m"
-            break
+        if left < ev.stop_distance and fresh_cycles is None:
+            fresh_cycles = len(cycles)
+            if stop_rule == "fresh":
+                status = WalkStatus.REACHED
+                reason = f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m"
+                break
         try:
             command = policy(state, goal)
         except (PlanningError, UnreachableError, JointLimitError) as exc:
@@ -258,6 +334,14 @@ def walk(
         if execution.fell:
             status, reason = WalkStatus.FELL, f"cycle {len(cycles)}: {execution.fall_reason}"
             break
+        # Algorithm 1, step 5: the S of step 2, read before the cycle just walked.
+        if stop_rule == "algorithm1" and left < ev.stop_distance:
+            status = WalkStatus.REACHED
+            reason = (
+                f"|G - S| = {left:.4f} m < {ev.stop_distance:g} m at the start of cycle "
+                f"{len(cycles)} (Algorithm 1, step 5)"
+            )
+            break
     wall = time.perf_counter() - t_begin
     return WalkResult(
         status=status,
@@ -270,4 +354,7 @@ def walk(
         physics_s=sum(c.execution.physics_wall_s for c in cycles),
         sim_time_s=state.sim_time_s - sim_begin,
         cycles=cycles,
+        stop_rule=stop_rule,
+        final_stance=world.robot_spec.stance.centre(state.feet),
+        fresh_cycles=len(cycles) if fresh_cycles is None else fresh_cycles,
     )
