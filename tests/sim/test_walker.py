@@ -13,11 +13,20 @@ import pytest
 from paperrepro.apps.walk import WalkOptions, walk_once
 from paperrepro.config import compose
 from paperrepro.experiments.pairs import random_pairs, start_goal
+from paperrepro.robot.stance import Robot
 from paperrepro.sim.walker import WalkStatus, WalkSummary
 
 KEYS = {
     "status",
+    "stop_rule",
     "D_m",
+    "D_along_m",
+    "D_across_m",
+    "D_stance_m",
+    "D_fresh_m",
+    "cycles_fresh",
+    "sim_time_fresh_s",
+    "T_paced_fresh_s",
     "T_s",
     "sim_time_s",
     "cycles",
@@ -30,14 +39,15 @@ KEYS = {
 }
 
 
-def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25)):
-    return walk_once(WalkOptions("cm", start, goal, False), compose(list(overrides)), tmp_path)
+def walk(tmp_path: Path, overrides=(), start=(0.0, 0.0), goal=(0.0, -0.25), trial=0):
+    options = WalkOptions("cm", start, goal, False, trial=trial)
+    return walk_once(options, compose(list(overrides)), tmp_path)
 
 
 def test_the_papers_walk_reaches_the_goal_upright(tmp_path: Path) -> None:
     result = walk(tmp_path)
     s = result.summary()
-    assert s.status is WalkStatus.REACHED and s.D_m < 0.15
+    assert s.status is WalkStatus.REACHED and s.D_m < 0.15 and s.stop_rule == "algorithm1"
     assert max(abs(v) for v in (s.roll_min, s.roll_max, s.pitch_min, s.pitch_max)) < 0.1
     assert s.cop_inside_fraction >= 0.99
     # Progress every cycle, and the planner's footholds where the feet really went.
@@ -57,6 +67,65 @@ def test_walks_are_deterministic(tmp_path: Path) -> None:
     b = walk(tmp_path, start=(0.1, 0.2), goal=(0.5, 0.0))
     np.testing.assert_array_equal(a.concatenated("base_pose"), b.concatenated("base_pose"))
     np.testing.assert_array_equal(a.concatenated("commanded"), b.concatenated("commanded"))
+
+
+@pytest.mark.parametrize("trial", [1, 2])
+def test_algorithm1_walks_the_fresh_walk_and_one_cycle_more(tmp_path: Path, trial: int) -> None:
+    # Trials 1 and 2 of the default config end after 1 and 2 cycles under the fresh rule.
+    fresh = walk(tmp_path, ["eval.stop_rule=fresh"], trial=trial)
+    printed = walk(tmp_path, ["eval.stop_rule=algorithm1"], trial=trial)
+    f, p = fresh.summary(), printed.summary()
+    assert f.stop_rule == "fresh" and p.stop_rule == "algorithm1"
+    assert f.status is p.status is WalkStatus.REACHED
+    # The printed rule's walk passes through the fresh walk and reports where it stopped.
+    assert (p.D_fresh_m, p.cycles_fresh, p.sim_time_fresh_s) == (f.D_m, f.cycles, f.sim_time_s)
+    assert (f.D_fresh_m, f.cycles_fresh, f.sim_time_fresh_s) == (f.D_m, f.cycles, f.sim_time_s)
+    assert p.cycles == f.cycles + 1 == trial + 1
+    n = f.cycles * fresh.cycles[0].execution.samples
+    np.testing.assert_array_equal(
+        printed.concatenated("base_pose")[:n], fresh.concatenated("base_pose")
+    )
+    # Its last cycle started within the stop distance (the S of step 2), the one before not.
+    left = [np.hypot(*(c.start.base_pos[:2] - printed.goal)) for c in printed.cycles]
+    assert left[-1] < 0.15 <= left[-2] and "start of cycle" in p.reason
+    # T paced where the fresh rule stops: its simulated time and the compute of its cycles
+    # (wall times of this walk, not of the fresh one).
+    compute = sum(c.command.compute_s for c in printed.cycles[: f.cycles])
+    assert p.T_paced_fresh_s == pytest.approx(f.sim_time_s + compute, abs=1e-4)
+
+
+def test_a_start_within_the_stop_distance_walks_one_cycle_as_printed(tmp_path: Path) -> None:
+    fresh = walk(tmp_path, ["eval.stop_rule=fresh"], start=(0.0, -0.2)).summary()
+    printed = walk(tmp_path, start=(0.0, -0.2)).summary()
+    assert (fresh.status, fresh.cycles, printed.status, printed.cycles) == (
+        "reached",
+        0,
+        "reached",
+        1,
+    )
+    assert printed.cycles_fresh == 0 and printed.D_fresh_m == fresh.D_m
+    assert fresh.sim_time_fresh_s == 0.0 and fresh.cop_inside_fraction is None
+
+
+def test_d_is_resolved_along_and_across_the_start_goal_line(tmp_path: Path) -> None:
+    result = walk(tmp_path)  # unperturbed: the line is the -y axis
+    s = result.summary()
+    assert len(result.cycles) >= 2
+    assert np.hypot(s.D_along_m, s.D_across_m) == pytest.approx(s.D_m, abs=2e-5)
+    # Walking -y, the base rests on the +x side (left of the direction of travel) and, after
+    # its three cycles, past the goal (positive along).
+    assert s.final[0] > 0.05 and s.D_across_m == pytest.approx(s.final[0], abs=1e-5)
+    assert s.D_along_m == pytest.approx(s.goal[1] - s.final[1], abs=1e-5) and s.D_along_m > 0
+    # The stance centre: the planner's reading of the measured feet, and where it put them.
+    robot = Robot.from_config(compose().robot, compose().planner.gait)
+    second = result.cycles[1]
+    np.testing.assert_array_equal(
+        robot.stance.centre(second.start.feet), second.command.plan.centre
+    )
+    planned = robot.stance.centre(result.cycles[-1].command.plan.feet[-1])
+    assert np.hypot(*(result.final_stance - planned)) < 0.02  # the feet slip about 1 cm
+    assert s.D_stance_m == pytest.approx(np.hypot(*(result.goal - result.final_stance)), abs=1e-5)
+    assert s.D_stance_m < s.D_m - 0.03  # the base rests sideways of its stance
 
 
 def test_time_limit_fall_and_failure_statuses(tmp_path: Path) -> None:
@@ -91,7 +160,7 @@ def summary_dict(**changes) -> dict:
     """A walk summary's JSON object, as a record stores it."""
     figures = dict.fromkeys(f.name for f in fields(WalkSummary))
     figures.update(status="reached", reason="", start=[0.0, 0.0], goal=[0.0, -0.25])
-    figures.update(final=[0.0, -0.2], cycles=3)
+    figures.update(final=[0.0, -0.2], cycles=3, stop_rule="algorithm1")
     return {**figures, **changes}
 
 
@@ -107,4 +176,6 @@ def test_summary_reads_back_its_json_and_refuses_other_keys() -> None:
         WalkSummary.from_dict(data)
     with pytest.raises(ValueError, match=r"^status='arrived': expected one of \['reached', "):
         WalkSummary.from_dict(summary_dict(status="arrived"))
+    with pytest.raises(ValueError, match=r"^stop_rule='late': expected one of \['algorithm1', "):
+        WalkSummary.from_dict(summary_dict(stop_rule="late"))
     assert [s.value for s in WalkStatus] == ["reached", "time_limit", "fell", "failed"]
