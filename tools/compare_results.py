@@ -36,6 +36,7 @@ TIMING = {
     "T_s",
     "T_wall_s",
     "T_paced_s",
+    "T_paced_fresh_s",
     "compute_s",
     "physics_s",
     "other_s",

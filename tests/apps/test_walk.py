@@ -22,7 +22,8 @@ KEYS = {
     "pitch_max",
     "cop_inside_fraction",
 }
-CLOCKS = {"T_s", "compute_s", "physics_s", "other_s", "T_paced_s", "plan_ms_median"}
+CLOCKS = {"T_s", "compute_s", "physics_s", "other_s", "plan_ms_median"}
+CLOCKS |= {"T_paced_s", "T_paced_fresh_s"}
 WALK = ["method=cm", "start=[0,0]", "goal=[0,-0.25]"]
 
 

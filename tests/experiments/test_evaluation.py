@@ -85,7 +85,8 @@ def test_cm_trials_are_recorded_and_repeat_exactly(tmp_path: Path) -> None:
     assert not np.allclose(first.base_pose[:, :2], second.base_pose[:, :2][: len(first.t_s)])
     again = run_walks(cfg, "cm", "trials", urdf, [tmp_path / "b1.npz", tmp_path / "b2.npz"])
     np.testing.assert_array_equal(WalkRecord.from_npz(tmp_path / "b1.npz").measured, first.measured)
-    timing = {"T_s", "compute_s", "physics_s", "other_s", "T_paced_s", "plan_ms_median"}
+    timing = {"T_s", "compute_s", "physics_s", "other_s", "plan_ms_median"}
+    timing |= {"T_paced_s", "T_paced_fresh_s"}
     strip = [
         {k: v for k, v in s.to_dict().items() if k not in timing} for s in (summaries[0], again[0])
     ]
