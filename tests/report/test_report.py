@@ -131,6 +131,11 @@ def test_comparisons_take_our_numbers(inputs):
     assert verdicts["Table 5: CM mean D (cm)"] == "match"  # 10.0 vs 7.9738
     assert verdicts["Table 5: CM mean T, paced (s)"] == "differs"  # 32 vs 189.782
     assert verdicts["Table 5: CM mean T, wall (s)"] == "not judged"
+    # The fresh stop rule's end of the same walks: shown, not judged.
+    assert rows["Table 5: CM mean D, fresh rule (cm)"].ours == pytest.approx(15.0)
+    assert rows["Table 5: PM mean T paced, fresh rule (s)"].ours == pytest.approx(26.1)
+    assert verdicts["Table 5: CM mean D, fresh rule (cm)"] == "not judged"
+    assert "stop rule algorithm1" in rows["Table 5: CM mean D (cm)"].note
     assert verdicts["Fig. 7: best epochs (least mean D)"] == "differs"
     assert verdicts["Dataset: cycles"] == "match"  # 1291 vs 2508: within 50%
 
@@ -169,6 +174,8 @@ def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path, has
     # Table 5 and 6 embedded, with the comparison table's verdicts.
     assert has_row(text, ["mean", "3/3 reached", "10.0000"])
     assert has_row(text, ["extremes"])
+    assert "**Algorithm 1's stop rule.** The walks stop by `algorithm1`." in text
+    assert "CM D 10.00 cm after 7.0 cycles, T paced 32.0 s (fresh: D 15.00 cm, 6.0 cycles" in text
     assert has_row(text, ["Table 5: CM mean D (cm)", "7.9738", "10", "+2.026 (x1.25)", "match"])
     # Held-out: success rate and compute ratio.
     assert has_row(text, ["PM 5000 epochs", "3", "2 (67%)"])
@@ -176,6 +183,17 @@ def test_report_contains_the_papers_numbers_rule_and_links(inputs, tmp_path, has
     path = tmp_path / "report.md"
     write_report(path, text)
     assert path.read_text() == text
+
+
+def test_fresh_walks_have_no_second_reading(inputs, summary):
+    def fresh(walks):
+        return [dataclasses.replace(w, stop_rule="fresh") for w in walks]
+
+    walks = dataclasses.replace(inputs, table5=table5(fresh(inputs.cm_walks), inputs.pm_walks[2]))
+    rows = rows_by_quantity(walks)
+    assert "Table 5: CM mean D, fresh rule (cm)" not in rows
+    assert "Table 5: PM mean D, fresh rule (cm)" in rows
+    assert "The walks stop by `algorithm1+fresh`." in build_report(walks)
 
 
 def test_report_with_failed_walks(inputs, summary, has_row):

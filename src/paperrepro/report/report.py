@@ -191,14 +191,55 @@ WALL_NOTE = "wall clock of our walk, physics not paced to real time; not the pap
 
 
 def _table5_means(method: str, mean: pd.Series, note: str) -> list[Comparison]:
-    """Table 5's mean D and T of one method: T paced judged, T wall for reference."""
+    """Table 5's mean D and T of one method under the walks' stop rule: D and T paced judged,
+    T wall for reference; then, not judged, D and T paced where the fresh rule ends the same
+    walks (only when the walks stopped by another rule)."""
     name = f"Table 5: {method.upper()} mean"
     d_cm, t_s = paper.TABLE5_MEAN_D_CM[method], paper.TABLE5_MEAN_T_S[method]
-    return [
+    rule = str(mean["stop_rule"])
+    note = f"{note}, stop rule {rule}"
+    rows = [
         Comparison(f"{name} D (cm)", d_cm, _float(mean["D_cm"]), note),
         Comparison(f"{name} T, paced (s)", t_s, _float(mean["T_paced_s"]), note),
         Comparison(f"{name} T, wall (s)", t_s, _float(mean["T_wall_s"]), WALL_NOTE, "reference"),
     ]
+    if rule != "fresh":
+        fresh = f"the same walks ended by the fresh stop rule, {mean['cycles_fresh']:.1f} cycles"
+        rows += [
+            Comparison(
+                f"{name} D, fresh rule (cm)", d_cm, _float(mean["D_fresh_cm"]), fresh, "reference"
+            ),
+            Comparison(
+                f"{name} T paced, fresh rule (s)",
+                t_s,
+                _float(mean["T_paced_fresh_s"]),
+                fresh,
+                "reference",
+            ),
+        ]
+    return rows
+
+
+def _stop_rule_paragraph(table5: pd.DataFrame) -> str:
+    """What the stop rule does to Table 5: mean D, cycles and T paced under each reading."""
+    parts = []
+    for method in ("cm", "pm"):
+        m = mean_row(table5, method)
+        parts.append(
+            f"{method.upper()} D {fmt(m['D_cm'], 2)} cm after {fmt(m['cycles'], 1)} cycles, "
+            f"T paced {fmt(m['T_paced_s'], 1)} s (fresh: D {fmt(m['D_fresh_cm'], 2)} cm, "
+            f"{fmt(m['cycles_fresh'], 1)} cycles, T paced {fmt(m['T_paced_fresh_s'], 1)} s)"
+        )
+    rules = "+".join(sorted(set(table5["stop_rule"])))
+    return (
+        f"**Algorithm 1's stop rule.** The walks stop by `{rules}`. As printed, Algorithm 1 "
+        "reads S before the cycle (step 2) and tests |G - S| < 0.15 m with that S after it "
+        "(step 5), so a walk ends after the first cycle that started within 0.15 m "
+        "(`algorithm1`); testing the S measured after each cycle (`fresh`) ends it one cycle "
+        "earlier. An `algorithm1` walk passes through the `fresh` walk, so each trial gives "
+        "both; under `fresh` the two coincide. Means: " + "; ".join(parts) + ". The comparison "
+        "judges the walks' own rule; the fresh figures are shown, not judged."
+    )
 
 
 def comparisons(inputs: ReportInputs) -> list[Comparison]:
@@ -400,6 +441,7 @@ def build_report(inputs: ReportInputs) -> str:
         f"{max(map(len, inputs.pm_walks))} PM trials, {route}.",
         f"### Table 5 (PM at {inputs.table5_epochs} epochs)",
         table5_markdown(inputs.table5).rstrip(),
+        _stop_rule_paragraph(inputs.table5),
         _t_ratio_explanation(inputs.table5),
         "### Table 6",
         table6_markdown(inputs.table6).rstrip(),
