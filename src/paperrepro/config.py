@@ -218,9 +218,15 @@ class TrainConfig:
     seed: Seed = Field(description="weight initialisation and shuffle seed")
 
 
+# Algorithm 1's stop test as printed (steps 2 and 5: the S read before the cycle) or on a
+# fresh S after each cycle (one cycle earlier); see docs/decisions.md.
+StopRule = Literal["algorithm1", "fresh"]
+
+
 @dataclass(frozen=True, config=SCHEMA)
 class WalkLimits:
-    """The part of ``eval`` every walk obeys: the evaluation walk and Algorithm 1's stop rules.
+    """The part of ``eval`` every walk obeys, the dataset's included: the evaluation walk and
+    Algorithm 1's stop rules (``stop_rule``: how its step 5 is read).
 
     The other ``eval`` keys (trials, perturbations, models, held-out pairs) concern the
     evaluations alone, so the dataset's walks do not depend on them.
@@ -232,6 +238,10 @@ class WalkLimits:
     time_limit: Number = Field(ge=1.0, le=100000.0, description="simulated s before giving up")
     fall_angle: Number = Field(ge=0.05, le=3.1, description="|roll| or |pitch| of a fall (rad)")
     fall_height: Number = Field(ge=0.0, le=1.0, description="body height of a fall (m)")
+    stop_rule: StopRule = Field(
+        description="algorithm1: |G - S| of the S read at the cycle's start, tested after it; "
+        "fresh: of the S measured after each cycle"
+    )
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -762,6 +772,7 @@ __all__ = [
     "ReportConfig",
     "RobotConfig",
     "SimConfig",
+    "StopRule",
     "TrainConfig",
     "WalkLimits",
     "WalkSetup",
