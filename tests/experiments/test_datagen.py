@@ -18,7 +18,7 @@ from paperrepro.experiments.datagen import (
     run_start_goal,
 )
 from paperrepro.io import save_npz
-from paperrepro.learning.dataset import DatasetError, load_dataset, save_dataset
+from paperrepro.learning.dataset import Dataset, DatasetError, save_dataset
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkStatus
 
@@ -100,7 +100,7 @@ def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, tmp_path) -> None:
     shutil.copy(runs / "1.npz", copy / "1.npz")
     with pytest.raises(DatasetError, match=r"copy/1.npz: run=1: already given as .*runs/1.npz"):
         clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"])
-    _, _, summary = clean([runs / "0.npz", runs / "1.npz"])
+    _, summary = clean([runs / "0.npz", runs / "1.npz"])
     assert summary["runs"] == 2 and summary["runs_by_status"] == {"reached": 2}
 
 
@@ -119,7 +119,8 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     dataclasses.replace(record, run=1, **cut).to_npz(partial)
     fallen = tmp_path / "2.npz"
     dataclasses.replace(record, run=2, status=WalkStatus.FELL, reason="roll").to_npz(fallen)
-    x, y, summary = clean([complete, partial, fallen])
+    dataset, summary = clean([complete, partial, fallen])
+    x, y = dataset.X, dataset.Y
     cycles = len(np.unique(record.cycle))
     assert summary["cycles_kept"] == len(x) == cycles + cycles - 1
     assert summary["dropped_because"] == {"fewer than 240 steps": 1, "run fell": cycles}
@@ -127,10 +128,25 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     assert x.shape == (len(x), 4) and y.shape == (len(x), 240, 12)
     np.testing.assert_array_equal(x[0], [*record.S[0, :2], 0.0, -0.25])
     np.testing.assert_array_equal(y[0], record.targets[:4].reshape(240, 12))
-    save_dataset(x, y, summary, tmp_path / "cycles.npz", tmp_path / "summary.json")
-    x2, y2 = load_dataset(tmp_path / "cycles.npz")
-    np.testing.assert_array_equal(x2, x)
-    np.testing.assert_array_equal(y2, y)
+    # Provenance: run 0's cycles, then run 1's but its cut last one; run 2 fell.
+    np.testing.assert_array_equal(dataset.run, [0] * cycles + [1] * (cycles - 1))
+    np.testing.assert_array_equal(dataset.cycle, [*range(cycles), *range(cycles - 1)])
+    np.testing.assert_array_equal(dataset.first, dataset.cycle == 0)
+    assert summary["cycles_first"] == 2
+    for r, c in [(0, 0), (1, cycles - 2)]:  # any cycle traces back to its run's iterations
+        row = np.flatnonzero((dataset.run == r) & (dataset.cycle == c))[0]
+        rows = np.flatnonzero(record.cycle == c)
+        np.testing.assert_array_equal(dataset.Y[row], record.targets[rows].reshape(240, 12))
+    # Each kept cycle's assignment, as the run recorded it.
+    stride, shift = record.stride[0], record.shift[0]
+    assert sum(summary["assignments"].values()) == len(x)
+    assert f"stride {stride:.3f} m, shift {shift}" in summary["assignments"]
+    assert summary["floor_neighbours"] >= 1 and summary["floor_rmse_rad"] >= 0.0
+    save_dataset(dataset, summary, tmp_path / "cycles.npz", tmp_path / "summary.json")
+    again = Dataset.from_npz(tmp_path / "cycles.npz")
+    for key, array in dataset.npz_arrays().items():
+        back = again.npz_arrays()[key]
+        assert back.dtype == array.dtype and back.tobytes() == array.tobytes(), key
 
 
 def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> None:
@@ -146,4 +162,4 @@ def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> 
         message = str(info.value)
         assert message.startswith(str(bad)) and "\n" not in message
     with pytest.raises(DatasetError, match="no such dataset file"):
-        load_dataset(tmp_path / "cycles.npz")
+        Dataset.from_npz(tmp_path / "cycles.npz")

@@ -4,7 +4,9 @@ A cycle's input is X = (S_x, S_y, G_x, G_y), the base position read from the sim
 the cycle's start and the goal (m); its output Y is the 240 x 12 joint targets of its four
 iterations (rad), in joint-index order. Cycles with fewer than 240 executed samples are
 dropped (a walk that stopped inside a cycle), and so is every cycle of a run that fell or
-failed: the dataset holds stable walking only.
+failed: the dataset holds stable walking only. Each kept cycle keeps its provenance (run,
+cycle number, first or not), and the summary gives the learnability floor of the whole and
+how often each of the MIQP's discrete assignments was chosen.
 """
 
 from __future__ import annotations
@@ -12,27 +14,58 @@ from __future__ import annotations
 import os
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from paperrepro import paper
 from paperrepro.experiments.datagen import RunRecord
-from paperrepro.learning.dataset import DatasetError
+from paperrepro.experiments.floor import learnability_floor
+from paperrepro.learning.dataset import FIELDS, Dataset, DatasetError
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.robot.model import N_JOINTS
 from paperrepro.sim.walker import WalkStatus
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
 KEPT_STATUSES = (WalkStatus.REACHED, WalkStatus.TIME_LIMIT)
+HEADING_SECTOR_DEG = 45.0  # the leg order changes at multiples of 45 deg for a square stance
 
 
-def cycles_of(record: RunRecord) -> tuple[np.ndarray, np.ndarray, Counter]:
-    """The complete cycles of one run: X ``(m, 4)``, Y ``(m, 240, 12)``, and drop reasons."""
+def assignment_label(stride_m: float, shift: int) -> str:
+    """The MIQP's discrete choice for one cycle, as the planner names it: its stride (m of
+    stance-centre travel) and its four-leg shift (samples per leg step)."""
+    return f"stride {stride_m:.3f} m, shift {int(shift)}"
+
+
+def heading_sector(x: np.ndarray, width_deg: float = HEADING_SECTOR_DEG) -> np.ndarray:
+    """The sector of the heading of G - S for each row of X ``(n, 4)`` (m), as labels such as
+    ``"heading 045-090 deg"`` (counter-clockwise from +x): the leg order of a cycle changes
+    with its heading, so the floor is reported per sector."""
+    x = np.asarray(x, dtype=float).reshape(-1, 4)
+    d = x[:, 2:] - x[:, :2]
+    angle = np.degrees(np.arctan2(d[:, 1], d[:, 0])) % 360.0
+    low = (np.floor(angle / width_deg) * width_deg).astype(int) % 360
+    return np.array([f"heading {a:03d}-{a + int(width_deg):03d} deg" for a in low], dtype=str)
+
+
+@dataclass(frozen=True)
+class RunCycles:
+    """The complete cycles of one run: ``dataset`` (with provenance), each kept cycle's MIQP
+    ``assignments`` (labels, in order) and the ``drops`` (reason -> cycles)."""
+
+    dataset: Dataset
+    assignments: tuple[str, ...]
+    drops: Counter
+
+
+def cycles_of(record: RunRecord) -> RunCycles:
+    """The complete cycles of one run: X ``(m, 4)``, Y ``(m, 240, 12)``, provenance, the
+    MIQP's choices and the drop reasons."""
     drops: Counter = Counter()
     status = record.status
     per_step = record.targets.shape[1]
-    xs, ys = [], []
+    xs, ys, numbers, labels = [], [], [], []
     for c in np.unique(record.cycle):
         rows = np.flatnonzero(record.cycle == c)
         steps = int(record.steps[rows].sum())
@@ -46,10 +79,19 @@ def cycles_of(record: RunRecord) -> tuple[np.ndarray, np.ndarray, Counter]:
             first = rows[0]
             xs.append(np.r_[record.S[first, :2], record.G[first]])
             ys.append(record.targets[rows].reshape(-1, N_JOINTS))
+            numbers.append(int(c))
+            # One plan per cycle: its four iterations share the candidate.
+            labels.append(assignment_label(record.stride[first], record.shift[first]))
     samples = ITERATIONS_PER_CYCLE * per_step
-    x = np.array(xs).reshape(-1, 4)
-    y = np.array(ys).reshape(-1, samples, N_JOINTS)
-    return x, y, drops
+    cycle = np.array(numbers, dtype=np.int64)
+    dataset = Dataset(
+        X=np.array(xs).reshape(-1, 4),
+        Y=np.array(ys).reshape(-1, samples, N_JOINTS),
+        run=np.full(len(cycle), record.run, dtype=np.int64),
+        cycle=cycle,
+        first=cycle == 0,
+    )
+    return RunCycles(dataset, tuple(labels), drops)
 
 
 def load_runs(paths: Sequence[str | os.PathLike[str]]) -> list[RunRecord]:
@@ -72,32 +114,50 @@ def load_runs(paths: Sequence[str | os.PathLike[str]]) -> list[RunRecord]:
     return records
 
 
-def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Gather every run into X ``(n, 4)`` and Y ``(n, 240, 12)``, with the counts."""
-    xs, ys = [], []
+def _concatenate(parts: Sequence[Dataset]) -> Dataset:
+    return Dataset(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in FIELDS})
+
+
+def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
+    """Gather every run into one :class:`Dataset`, with the summary: the counts, the
+    learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
+    first and later cycles, per heading sector) and the MIQP's chosen assignments (label ->
+    cycles, most frequent first)."""
+    parts: list[Dataset] = []
     statuses: Counter = Counter()
     drops: Counter = Counter()
+    assignments: Counter = Counter()
     iterations = 0
     for record in load_runs(paths):
         statuses[record.status.value] += 1
         iterations += len(record.cycle)
-        x, y, dropped = cycles_of(record)
-        xs.append(x)
-        ys.append(y)
-        drops.update(dropped)
-    if not xs:
+        kept = cycles_of(record)
+        parts.append(kept.dataset)
+        assignments.update(kept.assignments)
+        drops.update(kept.drops)
+    if not parts:
         raise DatasetError("no run files given: expected runs/{run}.npz for every run")
-    x, y = np.concatenate(xs), np.concatenate(ys)
+    dataset = _concatenate(parts)
+    x, y = dataset.X, dataset.Y
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise DatasetError("the gathered dataset has non-finite values")
+    floor = learnability_floor(x, y, dataset.run, dataset.first, heading_sector(x))
     summary = {
         "runs": len(paths),
         "runs_by_status": dict(sorted(statuses.items())),
         "iterations": iterations,
         "cycles_kept": len(x),
+        "cycles_first": int(dataset.first.sum()),
         "cycles_dropped": sum(drops.values()),
         "dropped_because": dict(sorted(drops.items())),
         "shapes": {"X": list(x.shape), "Y": list(y.shape)},
+        "floor_rmse_rad": floor.rmse_rad,
+        "floor_first_rmse_rad": floor.first_rmse_rad,
+        "floor_later_rmse_rad": floor.later_rmse_rad,
+        "floor_mean_trajectory_rmse_rad": floor.mean_rmse_rad,
+        "floor_neighbours": floor.neighbours,
+        "floor_by_heading_rmse_rad": floor.by_group,
+        "assignments": dict(sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))),
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
     }
-    return x, y, summary
+    return dataset, summary

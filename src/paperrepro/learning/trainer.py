@@ -58,7 +58,7 @@ import numpy as np
 
 from paperrepro.config import TrainConfig
 from paperrepro.io import atomic_path, write_text
-from paperrepro.learning.dataset import DatasetError, load_dataset
+from paperrepro.learning.dataset import Dataset, DatasetError
 from paperrepro.learning.folds import (
     draw_orders,
     fold_indices,
@@ -93,8 +93,8 @@ def load_joint(path: str | os.PathLike[str], joint: int) -> tuple[np.ndarray, np
     Raises :class:`DatasetError` (one line naming the file) if it is missing or unreadable.
     """
     _check_joint(joint)
-    X, Y = load_dataset(path)
-    return X, Y[:, :, joint]
+    dataset = Dataset.from_npz(path)
+    return dataset.X, dataset.Y[:, :, joint]
 
 
 def _check_joint(joint: int) -> None:
