@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from paperrepro.config import compose, walk_setup
-from paperrepro.experiments.cycles import clean
+from paperrepro.experiments.cycles import assignment_label, clean, leg_orders
 from paperrepro.experiments.datagen import (
     ITERATION_FIELDS,
     TIMING_FIELDS,
@@ -19,6 +19,8 @@ from paperrepro.experiments.datagen import (
 )
 from paperrepro.io import save_npz
 from paperrepro.learning.dataset import Dataset, DatasetError, save_dataset
+from paperrepro.planning.gait import crawl_order
+from paperrepro.robot.model import RobotModel
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkStatus
 
@@ -55,6 +57,11 @@ def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
 
 
 @pytest.fixture(scope="module")
+def hips(tiny) -> np.ndarray:
+    return RobotModel.from_config(tiny[0].robot).hips[:, :2]
+
+
+@pytest.fixture(scope="module")
 def run0(tiny) -> RunRecord:
     cfg, urdf, _ = tiny
     return generate_run(walk_setup(cfg), cfg.datagen, 0, urdf)
@@ -88,23 +95,23 @@ def test_a_foreign_or_incomplete_run_file_is_one_line(run0, tmp_path) -> None:
         assert message.startswith(f"{path}: ") and expected in message and "\n" not in message
 
 
-def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, tmp_path) -> None:
+def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, hips, tmp_path) -> None:
     runs = tmp_path / "runs"
     run0.to_npz(runs / "0.npz")
     dataclasses.replace(run0, run=1).to_npz(runs / "1.npz")
     shutil.copy(runs / "0.npz", runs / "2.npz")  # run 2 lost, run 0 copied in its place
     with pytest.raises(DatasetError, match=r"2.npz: run=0: expected run 2 as its file name says"):
-        clean([runs / "0.npz", runs / "1.npz", runs / "2.npz"])
+        clean([runs / "0.npz", runs / "1.npz", runs / "2.npz"], hips)
     copy = tmp_path / "copy"
     copy.mkdir()
     shutil.copy(runs / "1.npz", copy / "1.npz")
     with pytest.raises(DatasetError, match=r"copy/1.npz: run=1: already given as .*runs/1.npz"):
-        clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"])
-    _, summary = clean([runs / "0.npz", runs / "1.npz"])
+        clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"], hips)
+    _, summary = clean([runs / "0.npz", runs / "1.npz"], hips)
     assert summary["runs"] == 2 and summary["runs_by_status"] == {"reached": 2}
 
 
-def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None:
+def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, hips, tmp_path) -> None:
     record = run0
     complete = tmp_path / "0.npz"
     record.to_npz(complete)
@@ -119,7 +126,7 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     dataclasses.replace(record, run=1, **cut).to_npz(partial)
     fallen = tmp_path / "2.npz"
     dataclasses.replace(record, run=2, status=WalkStatus.FELL, reason="roll").to_npz(fallen)
-    dataset, summary = clean([complete, partial, fallen])
+    dataset, summary = clean([complete, partial, fallen], hips)
     x, y = dataset.X, dataset.Y
     cycles = len(np.unique(record.cycle))
     assert summary["cycles_kept"] == len(x) == cycles + cycles - 1
@@ -140,7 +147,12 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     # Each kept cycle's assignment, as the run recorded it.
     stride, shift = record.stride[0], record.shift[0]
     assert sum(summary["assignments"].values()) == len(x)
-    assert f"stride {stride:.3f} m, shift {shift}" in summary["assignments"]
+    assert assignment_label(stride, shift) in summary["assignments"]
+    assert assignment_label(0.1, np.int64(25)) == "stride 0.100 m, shift 25"
+    orders = summary["cycles_by_leg_order"]
+    assert sum(orders.values()) == len(x) and set(orders) == set(
+        summary["floor_by_leg_order_rmse_rad"]
+    )
     assert summary["floor_neighbours"] >= 1 and summary["floor_rmse_rad"] >= 0.0
     save_dataset(dataset, summary, tmp_path / "cycles.npz", tmp_path / "summary.json")
     again = Dataset.from_npz(tmp_path / "cycles.npz")
@@ -149,7 +161,7 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
         assert back.dtype == array.dtype and back.tobytes() == array.tobytes(), key
 
 
-def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> None:
+def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, hips, tmp_path) -> None:
     good = tmp_path / "0.npz"
     run0.to_npz(good)
     truncated = tmp_path / "1.npz"
@@ -158,8 +170,20 @@ def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> 
     garbage.write_text("not a zip file")
     for bad in (truncated, garbage, tmp_path / "missing.npz"):
         with pytest.raises(DatasetError) as info:
-            clean([good, bad])
+            clean([good, bad], hips)
         message = str(info.value)
         assert message.startswith(str(bad)) and "\n" not in message
     with pytest.raises(DatasetError, match="no such dataset file"):
         Dataset.from_npz(tmp_path / "cycles.npz")
+
+
+def test_leg_orders_follow_the_heading_of_g_minus_s(hips) -> None:
+    start = np.array([0.3, -0.2])
+    headings = np.radians([0.0, 90.0, 180.0, 270.0])
+    goals = start + 0.5 * np.column_stack([np.cos(headings), np.sin(headings)])
+    x = np.column_stack([np.tile(start, (4, 1)), goals])
+    labels = leg_orders(x, hips)
+    assert len(set(labels)) == 4  # a square-ish stance: one order per quadrant of headings
+    for label, goal in zip(labels, goals, strict=True):
+        order = crawl_order(goal - start, hips)
+        assert label == "legs " + "-".join(str(leg + 1) for leg in order)

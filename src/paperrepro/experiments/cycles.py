@@ -23,13 +23,13 @@ from paperrepro import paper
 from paperrepro.experiments.datagen import RunRecord
 from paperrepro.experiments.floor import learnability_floor
 from paperrepro.learning.dataset import FIELDS, Dataset, DatasetError
+from paperrepro.planning import gait
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
 from paperrepro.robot.model import N_JOINTS
 from paperrepro.sim.walker import WalkStatus
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
 KEPT_STATUSES = (WalkStatus.REACHED, WalkStatus.TIME_LIMIT)
-HEADING_SECTOR_DEG = 45.0  # the leg order changes at multiples of 45 deg for a square stance
 
 
 def assignment_label(stride_m: float, shift: int) -> str:
@@ -38,15 +38,16 @@ def assignment_label(stride_m: float, shift: int) -> str:
     return f"stride {stride_m:.3f} m, shift {int(shift)}"
 
 
-def heading_sector(x: np.ndarray, width_deg: float = HEADING_SECTOR_DEG) -> np.ndarray:
-    """The sector of the heading of G - S for each row of X ``(n, 4)`` (m), as labels such as
-    ``"heading 045-090 deg"`` (counter-clockwise from +x): the leg order of a cycle changes
-    with its heading, so the floor is reported per sector."""
+def leg_orders(x: np.ndarray, hips_xy: np.ndarray) -> np.ndarray:
+    """The leg order (1-based, e.g. ``"legs 1-2-4-3"``) that the direction G - S of each row of
+    X ``(n, 4)`` (m) gives with hips ``(4, 2)`` (m): the order a model on (S, G) can infer.
+
+    The planner takes its order from the stance centre's direction to G, which differs from
+    G - S by the base's offset; the floor per order shows what the switching costs.
+    """
     x = np.asarray(x, dtype=float).reshape(-1, 4)
-    d = x[:, 2:] - x[:, :2]
-    angle = np.degrees(np.arctan2(d[:, 1], d[:, 0])) % 360.0
-    low = (np.floor(angle / width_deg) * width_deg).astype(int) % 360
-    return np.array([f"heading {a:03d}-{a + int(width_deg):03d} deg" for a in low], dtype=str)
+    orders = [gait.crawl_order(d, hips_xy) for d in x[:, 2:] - x[:, :2]]
+    return np.array(["legs " + "-".join(str(leg + 1) for leg in o) for o in orders], dtype=str)
 
 
 @dataclass(frozen=True)
@@ -118,11 +119,11 @@ def _concatenate(parts: Sequence[Dataset]) -> Dataset:
     return Dataset(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in FIELDS})
 
 
-def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
+def clean(paths: Sequence[str | os.PathLike[str]], hips_xy: np.ndarray) -> tuple[Dataset, dict]:
     """Gather every run into one :class:`Dataset`, with the summary: the counts, the
     learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
-    first and later cycles, per heading sector) and the MIQP's chosen assignments (label ->
-    cycles, most frequent first)."""
+    first and later cycles, and per :func:`leg_orders` with hips ``hips_xy (4, 2)``, m) and
+    the MIQP's chosen assignments (label -> cycles, most frequent first)."""
     parts: list[Dataset] = []
     statuses: Counter = Counter()
     drops: Counter = Counter()
@@ -141,7 +142,8 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     x, y = dataset.X, dataset.Y
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise DatasetError("the gathered dataset has non-finite values")
-    floor = learnability_floor(x, y, dataset.run, dataset.first, heading_sector(x))
+    orders = leg_orders(x, hips_xy)
+    floor = learnability_floor(x, y, dataset.run, dataset.first, orders)
     summary = {
         "runs": len(paths),
         "runs_by_status": dict(sorted(statuses.items())),
@@ -156,7 +158,8 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
         "floor_later_rmse_rad": floor.later_rmse_rad,
         "floor_mean_trajectory_rmse_rad": floor.mean_rmse_rad,
         "floor_neighbours": floor.neighbours,
-        "floor_by_heading_rmse_rad": floor.by_group,
+        "floor_by_leg_order_rmse_rad": floor.by_group,
+        "cycles_by_leg_order": dict(sorted(Counter(orders.tolist()).items())),
         "assignments": dict(sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))),
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
     }
