@@ -198,3 +198,26 @@ def test_report_with_failed_walks(inputs, summary, has_row):
     assert judge(rows["Fig. 7: best epochs (least mean D)"], 0.5) == "n/a"
     assert has_row(text, ["Table 5: PM mean D (cm)", "7.1972", "n/a", "n/a", "n/a"])
     assert "CM/PM = n/a" in text
+
+
+def test_report_gives_the_learnability_floor_and_the_miqps_assignments(inputs, has_row):
+    assert "Learnability floor: not measured" in build_report(inputs)
+    assignments = {f"stride 0.100 m, shift {s}": 10 for s in range(15, 22)} | {"x": 30}
+    dataset = {
+        **inputs.dataset,
+        "floor_rmse_rad": 0.0981,
+        "floor_first_rmse_rad": 0.127,
+        "floor_later_rmse_rad": 0.0912,
+        "floor_mean_trajectory_rmse_rad": 0.218,
+        "floor_neighbours": 5,
+        "floor_by_leg_order_rmse_rad": {"legs 1-2-4-3": 0.05, "legs 4-1-3-2": 0.2},
+        "cycles_by_leg_order": {"legs 1-2-4-3": 60, "legs 4-1-3-2": 40},
+        "assignments": assignments,
+    }
+    text = build_report(dataclasses.replace(inputs, dataset=dataset))
+    assert "5-nearest-neighbour" in text and "RMSE of 0.0981 rad (first cycles 0.1270" in text
+    assert has_row(text, ["legs 4-1-3-2", "40", "0.2000"])
+    assert "8 distinct over 100 cycles; the most frequent, x, in 30.0%" in text
+    assert has_row(text, ["x", "30", "30.0"])
+    assert has_row(text, ["stride 0.100 m, shift 15", "10", "10.0"])
+    assert has_row(text, ["3 others", "30", "30.0"])

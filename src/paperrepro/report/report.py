@@ -303,6 +303,52 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
     return rows
 
 
+TOP_ASSIGNMENTS = 5  # the dataset section lists this many assignments, then the rest together
+
+
+def dataset_markdown(ds: Mapping[str, Any]) -> str:
+    """The dataset summary's learnability floor (per leg order where given) and the MIQP's
+    chosen assignments, as Markdown; summaries without them say so."""
+    if ds.get("floor_rmse_rad") is None:
+        floor = "Learnability floor: not measured for this dataset."
+    else:
+        floor = (
+            f"Learnability floor: a {ds.get('floor_neighbours', MISSING)}-nearest-neighbour "
+            "regressor on G - S that predicts each cycle from other runs' cycles only has an "
+            f"RMSE of {fmt(ds['floor_rmse_rad'])} rad (first cycles "
+            f"{fmt(ds.get('floor_first_rmse_rad'))}, later cycles "
+            f"{fmt(ds.get('floor_later_rmse_rad'))}; the other runs' mean trajectory "
+            f"{fmt(ds.get('floor_mean_trajectory_rmse_rad'))}). Where cycles with the same "
+            "(S, G) have different targets no model of (S, G) can do much better, so a "
+            "held-out RMSE near this is the data's limit, not the training's."
+        )
+    by_order = dict(ds.get("floor_by_leg_order_rmse_rad", {}))
+    counts = dict(ds.get("cycles_by_leg_order", {}))
+    if by_order:
+        rows = [[k, fmt(counts.get(k)), fmt(v)] for k, v in by_order.items()]
+        floor += (
+            "\n\n"
+            + markdown_table(["leg order of G - S", "cycles", "floor RMSE (rad)"], rows).rstrip()
+        )
+    assignments = dict(ds.get("assignments", {}))
+    total = sum(assignments.values())
+    if not total:
+        return floor + "\n\nMIQP assignments: not recorded for this dataset.\n"
+    ranked = sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))
+    rows = [[k, fmt(v), fmt(100.0 * v / total, 1)] for k, v in ranked[:TOP_ASSIGNMENTS]]
+    rest = sum(v for _, v in ranked[TOP_ASSIGNMENTS:])
+    if rest:
+        others = f"{len(ranked) - TOP_ASSIGNMENTS} others"
+        rows.append([others, fmt(rest), fmt(100.0 * rest / total, 1)])
+    top_label, top = ranked[0]
+    return (
+        floor + f"\n\nThe MIQP's chosen assignment per cycle: {len(ranked)} distinct over {total} "
+        f"cycles; the most frequent, {top_label}, in {fmt(100.0 * top / total, 1)}% (a "
+        "formulation whose binaries decide nothing shows one assignment everywhere).\n\n"
+        + markdown_table(["assignment", "cycles", "share (%)"], rows)
+    )
+
+
 def _training_markdown(epochs: Sequence[int], rmse: np.ndarray) -> str:
     overall, sd = rmse_overall(rmse)
     rows = [[str(e), fmt(m, 5), fmt(s, 5)] for e, m, s in zip(epochs, overall, sd, strict=True)]
@@ -391,6 +437,7 @@ def build_report(inputs: ReportInputs) -> str:
         f"{ds['runs']} runs ({by_status}), {ds.get('iterations', MISSING)} iterations, "
         f"{ds['cycles_kept']} cycles kept, {ds['cycles_dropped']} dropped; the paper: "
         f"{paper.RUNS} runs, {paper.CYCLES} cycles.",
+        dataset_markdown(ds).rstrip(),
         f"![Figure 3: joint trajectories of the data]({figs.fig3})",
         "## Training (Figure 6)",
         _training_markdown(inputs.epochs, inputs.rmse).rstrip(),
