@@ -187,3 +187,5 @@ def test_leg_orders_follow_the_heading_of_g_minus_s(hips) -> None:
     for label, goal in zip(labels, goals, strict=True):
         order = crawl_order(goal - start, hips)
         assert label == "legs " + "-".join(str(leg + 1) for leg in order)
+    with pytest.raises(ValueError, match=r"hips_xy has shape \(4, 3\): expected \(4, 2\)"):
+        leg_orders(x, np.zeros((4, 3)))

@@ -25,7 +25,7 @@ from paperrepro.experiments.floor import learnability_floor
 from paperrepro.learning.dataset import FIELDS, Dataset, DatasetError
 from paperrepro.planning import gait
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
-from paperrepro.robot.model import N_JOINTS
+from paperrepro.robot.model import N_JOINTS, N_LEGS
 from paperrepro.sim.walker import WalkStatus
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
@@ -45,8 +45,10 @@ def leg_orders(x: np.ndarray, hips_xy: np.ndarray) -> np.ndarray:
     The planner takes its order from the stance centre's direction to G, which differs from
     G - S by the base's offset; the floor per order shows what the switching costs.
     """
-    x = np.asarray(x, dtype=float).reshape(-1, 4)
-    orders = [gait.crawl_order(d, hips_xy) for d in x[:, 2:] - x[:, :2]]
+    x, hips = np.asarray(x, dtype=float).reshape(-1, 4), np.asarray(hips_xy, dtype=float)
+    if hips.shape != (N_LEGS, 2):
+        raise ValueError(f"hips_xy has shape {hips.shape}: expected ({N_LEGS}, 2), m")
+    orders = [gait.crawl_order(d, hips) for d in x[:, 2:] - x[:, :2]]
     return np.array(["legs " + "-".join(str(leg + 1) for leg in o) for o in orders], dtype=str)
 
 
