@@ -15,7 +15,7 @@ from matplotlib.ticker import NullFormatter
 
 from paperrepro import paper
 from paperrepro.io import atomic_write
-from paperrepro.report.tables import finite_stats, rmse_overall
+from paperrepro.report.tables import finite_stats, mse_overall, rmse_overall
 from paperrepro.robot.model import JOINT_KINDS, JOINTS_PER_LEG, N_JOINTS, N_LEGS
 
 
@@ -68,28 +68,19 @@ def fig3_joint_trajectories(
     save_figure(fig, path, dpi)
 
 
-def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
-    """Figure 6: held-out RMSE (rad) against epochs; ``rmse (12, milestones, folds)``.
-
-    Mean over folds per joint (thin) and over all joints and folds (thick, with the standard
-    deviation over folds shaded); the paper's saturation level and chosen epochs marked.
-    """
-    epochs = np.asarray(epochs)
-    rmse = np.asarray(rmse)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for j in range(rmse.shape[0]):
+def _fig6_panel(
+    ax, epochs, per_joint, overall, spread, lines, unit: str, label_joints: bool
+) -> None:
+    """One panel of Figure 6: ``per_joint (12, milestones)`` thin, ``overall`` thick with
+    +-``spread`` shaded, and the paper's ``lines`` ((value, label, style), ...) in ``unit``."""
+    for j in range(per_joint.shape[0]):
         leg, k = divmod(j, JOINTS_PER_LEG)
-        ax.plot(epochs, rmse[j].mean(axis=1), lw=0.8, alpha=0.6, label=f"leg {leg + 1} j{k + 1}")
-    overall, spread = rmse_overall(rmse)
+        label = f"leg {leg + 1} j{k + 1}" if label_joints else None  # one joint legend
+        ax.plot(epochs, per_joint[j], lw=0.8, alpha=0.6, label=label)
     ax.plot(epochs, overall, color="k", lw=2.5, marker="o", label="all joints")
     ax.fill_between(epochs, overall - spread, overall + spread, color="k", alpha=0.15)
-    ax.axhline(
-        paper.RMSE_SATURATION,
-        color="tab:red",
-        ls="--",
-        lw=1,
-        label=f"paper: saturation {paper.RMSE_SATURATION}",
-    )
+    for value, label, style in lines:
+        ax.axhline(value, color="tab:red", ls=style, lw=1.2, label=f"{label}: {value:.3g} {unit}")
     if epochs.min() <= paper.BEST_EPOCHS <= epochs.max():
         ax.axvline(
             paper.BEST_EPOCHS,
@@ -100,11 +91,53 @@ def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("epochs")
-    ax.set_ylabel("held-out RMSE (rad)")
-    ax.set_title("Figure 6: RMSE of the joint models against epochs (mean, +-1 sd over folds)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+def fig6_rmse_vs_epochs(epochs, rmse, path, dpi: int = 150) -> None:
+    """Figure 6: held-out error against epochs in two panels; ``rmse (12, milestones, folds)``,
+    rad, each fold's RMSE (the square root of its MSE).
+
+    (a) MSE (rad^2), (b) RMSE (rad): the mean over folds per joint (thin) and over all joints
+    and folds (thick, the standard deviation over folds shaded). The paper's "0.005 radians^2"
+    is drawn under both readings in each panel: an MSE of 0.005 rad^2 (RMSE 0.0707 rad,
+    dashed) and an RMSE of 0.005 rad (MSE 2.5e-5 rad^2, dash-dot); its 5000 epochs dotted.
+    """
+    epochs = np.asarray(epochs)
+    rmse = np.asarray(rmse)
+    fig, (mse_ax, rmse_ax) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    mse_reading, rmse_reading = "paper, reading 'MSE 0.005 rad²'", "paper, reading 'RMSE 0.005 rad'"
+    _fig6_panel(
+        mse_ax,
+        epochs,
+        (rmse**2).mean(axis=2),
+        *mse_overall(rmse),
+        (
+            (paper.FIG6_MSE_READING_RAD2, mse_reading, "--"),
+            (paper.FIG6_RMSE_READING_MSE_RAD2, rmse_reading, "-."),
+        ),
+        "rad²",
+        True,
+    )
+    _fig6_panel(
+        rmse_ax,
+        epochs,
+        rmse.mean(axis=2),
+        *rmse_overall(rmse),
+        (
+            (paper.FIG6_MSE_READING_RMSE_RAD, mse_reading, "--"),
+            (paper.FIG6_RMSE_READING_RAD, rmse_reading, "-."),
+        ),
+        "rad",
+        False,
+    )
+    mse_ax.set_title("(a) held-out MSE")
+    mse_ax.set_ylabel("held-out MSE (rad²)")
+    rmse_ax.set_title("(b) held-out RMSE")
+    rmse_ax.set_ylabel("held-out RMSE (rad)")
+    rmse_ax.set_xlabel("epochs")
+    fig.suptitle("Figure 6: error of the joint models against epochs (mean, +-1 sd over folds)")
     save_figure(fig, path, dpi)
 
 

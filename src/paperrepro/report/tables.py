@@ -134,6 +134,20 @@ def rmse_overall(rmse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rmse.mean(axis=(0, 2)), rmse.mean(axis=0).std(axis=1)
 
 
+def mse_overall(rmse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per milestone, the held-out MSE (rad^2) over all joints and folds and its standard
+    deviation over folds (of the mean over joints); ``rmse (12, milestones, folds)``, rad.
+
+    The trainer stores each fold's RMSE as the square root of its MSE, so a fold's MSE is its
+    RMSE squared (to rounding); the mean MSE is not the mean RMSE squared.
+    """
+    rmse = np.asarray(rmse, dtype=float)
+    if rmse.ndim != 3 or rmse.shape[0] != N_JOINTS:
+        raise ValueError(f"rmse has shape {rmse.shape}: expected ({N_JOINTS}, milestones, folds)")
+    mse = rmse**2
+    return mse.mean(axis=(0, 2)), mse.mean(axis=0).std(axis=1)
+
+
 def reached_label(statuses: Sequence[str]) -> str:
     """``"k/n reached"`` for the walks' statuses."""
     return f"{sum(s == 'reached' for s in statuses)}/{len(statuses)} reached"
@@ -314,7 +328,8 @@ def table5_markdown(df: pd.DataFrame) -> str:
     """Table 5 in Markdown, CM and PM side by side as in the paper, then the CM/PM T ratio.
 
     Per method: status, our D (cm) and cycles under the walks' stop rule, D and cycles where
-    the ``fresh`` rule ends the same walks, our wall and paced T (s), and the paper's D and T.
+    the ``fresh`` rule ends the same walks, our wall and paced T (s), paced T per cycle (s; of
+    the mean row, mean T paced over mean cycles), and the paper's D and T.
     """
     by_method = {m: df[df["method"] == m].set_index("trial") for m in ("cm", "pm")}
     trials = sorted({t for part in by_method.values() for t in part.index if t != "mean"})
@@ -327,11 +342,14 @@ def table5_markdown(df: pd.DataFrame) -> str:
         ("cycles fresh", "cycles_fresh", 1),
         ("T wall", "T_wall_s", DIGITS),
         ("T paced", "T_paced_s", DIGITS),
+        ("T paced/cycle", "T_paced_per_cycle_s", DIGITS),
         ("paper D", "paper_D_cm", DIGITS),
         ("paper T", "paper_T_s", DIGITS),
     )
     header = ["trial"] + [f"{m.upper()} {name}" for m in by_method for name, _, _ in cells]
     aligned = {m: part.reindex(order) for m, part in by_method.items()}
+    for part in aligned.values():  # beside the paper's totals: T's scale is the cycle
+        part["T_paced_per_cycle_s"] = part["T_paced_s"] / part["cycles"].where(part["cycles"] > 0)
     rows = [
         [str(t)]
         + [fmt(aligned[m].at[t, col], digits) for m in by_method for _, col, digits in cells]
@@ -343,8 +361,10 @@ def table5_markdown(df: pd.DataFrame) -> str:
         f"D in cm, T in s. D, cycles and T under the walks' stop rule ({rules}); D fresh and "
         "cycles fresh: where the fresh rule (|G - S| tested on the S measured after each "
         "cycle) ends the same walks. T wall: wall-clock time of our walk; T paced: simulated "
-        "time plus planning or inference time, the walk at real-time pacing (the paper's T was "
-        "measured in Gazebo at real time).\n\n"
+        "time plus planning or inference time, the walk at real-time pacing (our reading of "
+        "the paper's T, which the paper does not say how it measured); T paced/cycle: T paced "
+        "over cycles, set by the control period (1/60 s, 240 samples a cycle). The paper's "
+        "CM trial 2 (273.166 s) exceeds its own 250 s limit.\n\n"
         + markdown_table(header, rows)
         + f"\nCM/PM ratio of mean T: wall {fmt(wall, 3)}, paced {fmt(paced, 3)}; "
         f"paper {paper.CM_PM_T_RATIO:.2f} "
