@@ -29,3 +29,17 @@ def test_ratio_and_table6_extremes():
     }
     assert paper.BEST_EPOCHS in paper.EPOCHS
     assert paper.CYCLES / paper.RUNS == pytest.approx(6.27)
+
+
+def test_fig6_readings_and_the_printed_conflicts():
+    assert paper.FIG6_MSE_READING_RAD2 == paper.FIG6_RMSE_READING_RAD == paper.FIG6_LEVEL
+    assert paper.FIG6_MSE_READING_RMSE_RAD == pytest.approx(0.0707107)
+    assert paper.FIG6_RMSE_READING_MSE_RAD2 == pytest.approx(2.5e-5)
+    # CM's trial 2 is over the paper's own 250 s limit; no PM trial is.
+    assert dict(paper.TABLE5_T_OVER_LIMIT) == {"cm": (2,), "pm": ()}
+    # Table 6's text disagrees with its table on the pitch minimum and the roll maximum.
+    ext = paper.TABLE6_EXTREMES
+    assert paper.TABLE6_TEXT_PITCH != (ext["pitch_min"], ext["pitch_max"])
+    assert paper.TABLE6_TEXT_ROLL != (ext["roll_min"], ext["roll_max"])
+    assert paper.TABLE6_TEXT_PITCH[1] == ext["pitch_max"]
+    assert paper.TABLE6_TEXT_ROLL[0] == ext["roll_min"]

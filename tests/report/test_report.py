@@ -118,7 +118,6 @@ def rows_by_quantity(inputs) -> dict[str, Comparison]:
 def test_comparisons_take_our_numbers(inputs):
     rows = rows_by_quantity(inputs)
     assert rows["Dataset: cycles"].ours == 1291
-    assert rows["Fig. 6: held-out RMSE at saturation (rad)"].ours == pytest.approx(0.006)
     assert rows["Table 5: CM mean D (cm)"].ours == pytest.approx(10.0)
     assert rows["Table 5: CM mean T, paced (s)"].ours == pytest.approx(32.0)
     assert rows["Table 5: PM mean T, paced (s)"].ours == pytest.approx(30.1)
@@ -138,6 +137,41 @@ def test_comparisons_take_our_numbers(inputs):
     assert "stop rule algorithm1" in rows["Table 5: CM mean D (cm)"].note
     assert verdicts["Fig. 7: best epochs (least mean D)"] == "differs"
     assert verdicts["Dataset: cycles"] == "match"  # 1291 vs 2508: within 50%
+
+
+MSE_READING = "Fig. 6: held-out MSE at saturation (rad², reading 'MSE 0.005 rad²')"
+MSE_READING_RMSE = "Fig. 6: held-out RMSE at saturation (rad, reading 'MSE 0.005 rad²')"
+RMSE_READING = "Fig. 6: held-out RMSE at saturation (rad, reading 'RMSE 0.005 rad')"
+
+
+def test_fig6_is_judged_under_both_readings(inputs):
+    # Folds of RMSE 0.05 and 0.09 rad: mean RMSE 0.07 rad, mean MSE 0.0053 rad^2 (not 0.07^2).
+    rmse = np.full((12, 3, 4), 0.01)
+    rmse[:, -1] = [0.05, 0.09, 0.05, 0.09]
+    rows = rows_by_quantity(dataclasses.replace(inputs, rmse=rmse))
+    mse, mse_rmse, root = rows[MSE_READING], rows[MSE_READING_RMSE], rows[RMSE_READING]
+    assert (mse.paper, mse.ours) == (0.005, pytest.approx((0.05**2 + 0.09**2) / 2))
+    assert (mse_rmse.paper, mse_rmse.ours) == (pytest.approx(0.0707107), pytest.approx(0.07))
+    assert (root.paper, root.ours) == (0.005, pytest.approx(0.07))
+    verdicts = [judge(r, 0.1) for r in (mse, mse_rmse, root)]
+    assert verdicts == ["match", "not judged", "differs"]
+    # Models at an RMSE of 0.005 rad match the root reading and differ from the MSE one.
+    close = rows_by_quantity(dataclasses.replace(inputs, rmse=np.full((12, 3, 4), 0.005)))
+    assert [judge(close[q], 0.1) for q in (MSE_READING, RMSE_READING)] == ["differs", "match"]
+
+
+def test_report_states_our_assumptions_and_the_papers_conflicts(inputs, has_row):
+    text = build_report(inputs)
+    assert "our assumption is a walk timed at real time" in text
+    assert "measured in Gazebo" not in text
+    assert "CM trial 2 took 273.166 s, over its own 250 s limit" in text
+    assert "relative to the settled orientation the walk starts from is our choice" in text
+    assert "text quotes pitch -0.0308..0.0554 and roll -0.0433..0.0242 rad" in text
+    assert "table (extremes pitch -0.0356..0.0554, roll -0.0433..0.026 rad)" in text
+    # Training: MSE and RMSE per milestone, and both readings spelt out.
+    assert has_row(text, ["5000", "0.000036", "0.000000", "0.00600", "0.00000"])
+    assert "an MSE of 0.005 rad² (RMSE 0.0707 rad)" in text
+    assert "an RMSE of 0.005 rad (MSE 2.5e-05 rad²)" in text
 
 
 def test_best_epochs_are_not_judged_without_the_papers_milestone(inputs):

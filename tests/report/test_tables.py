@@ -133,7 +133,7 @@ def test_markdown_tables_have_consistent_columns(walks, has_row):
         counts = cell_counts(text)
         assert len(counts) >= 3 and len(set(counts)) == 1, counts
     t5 = table5_markdown(table5(cm, pm))
-    assert cell_counts(t5)[0] == 19
+    assert cell_counts(t5)[0] == 21
     # D and cycles under the walks' rule, then where the fresh rule ends the same walks.
     assert has_row(t5, ["mean", "2/3 reached", "10.0000", "7.0", "15.0000", "6.0"])
     assert "stop rule (algorithm1)" in t5
@@ -183,6 +183,31 @@ def test_write_table_round_trips(walks, tmp_path):
     assert list(back.columns) == list(df.columns)
     np.testing.assert_allclose(back["D_cm"], df["D_cm"].astype(float))
     assert (tmp_path / "t" / "table5.md").read_text() == "# T5\n"
+
+
+def test_table5_shows_t_paced_per_cycle(walks, has_row):
+    cm, pm = walks
+    df = table5(cm, pm)
+    t5 = table5_markdown(df)
+    mean = df[(df["method"] == "cm") & (df["trial"] == "mean")].iloc[0]
+    per_cycle = f"{mean['T_paced_s'] / mean['cycles']:.4f}"
+    header = [c.strip() for c in t5.split("\n\n")[1].splitlines()[0].strip("|").split("|")]
+    column = header.index("CM T paced/cycle")
+    assert header[column - 1] == "CM T paced" and header[column + 1] == "CM paper D"
+    row = next(r for r in t5.splitlines() if r.startswith("| mean"))
+    assert [c.strip() for c in row.strip("|").split("|")][column] == per_cycle
+    assert "273.166 s" in t5 and "1/60 s" in t5
+
+
+def test_mse_overall_squares_each_fold() -> None:
+    from paperrepro.report.tables import mse_overall
+
+    rmse = np.full((12, 2, 2), 0.1)
+    rmse[:, 1] = [[0.1, 0.3]] * 12
+    mse, sd = mse_overall(rmse)
+    assert mse == pytest.approx([0.01, 0.05]) and sd == pytest.approx([0.0, 0.04])
+    with pytest.raises(ValueError, match=r"rmse has shape \(3, 2\)"):
+        mse_overall(np.ones((3, 2)))
 
 
 def test_split_milestones_and_rmse_follow_the_workflows_order() -> None:

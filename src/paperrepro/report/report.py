@@ -5,9 +5,11 @@ the relative links of the figures) into one Markdown page; it reads and writes n
 :func:`write_report` writes the page atomically.
 
 A reproduced number *matches* when ``|ours - paper| <= tolerance * |paper|``; an epoch
-milestone matches only when equal. Times: the paper's T was measured in Gazebo at real time,
-so our comparable is ``T_paced_s`` (simulated time plus planning or inference time); the wall
-time of our walk (faster than real time) is shown for reference and not judged.
+milestone matches only when equal. Times: the paper does not say how its T was measured; we
+read it as a walk timed at real time (our assumption), so our comparable is ``T_paced_s``
+(simulated time plus planning or inference time); the wall time of our walk (faster than real
+time) is shown for reference and not judged. Fig. 6's "0.005 radians^2" is judged under both
+of its readings, an MSE of 0.005 rad^2 and an RMSE of 0.005 rad.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from paperrepro.report.tables import (
     markdown_table,
     mean_row,
     milestone_matrix,
+    mse_overall,
     rmse_overall,
     t_ratio,
     table5_markdown,
@@ -144,9 +147,11 @@ def tolerance_statement(tolerance: float) -> str:
         f"**Tolerance.** A reproduced number matches when "
         f"`|ours - paper| <= {tolerance:g} * |paper|` (relative tolerance {tolerance:g}); "
         "otherwise it differs. An epoch milestone matches only when it is the same. The "
-        "paper's T was measured in Gazebo at real time: we compare our T paced (simulated "
-        "time plus planning or inference time, the walk at real-time pacing with the robot "
-        "waiting for each plan) and show our wall time, not judged, beside it."
+        "paper does not say how it measured T (it calls it time, running time and "
+        "computational time); our assumption is a walk timed at real time, so we compare our "
+        "T paced (simulated time plus planning or inference time, the walk at real-time "
+        "pacing with the robot waiting for each plan) and show our wall time, not judged, "
+        "beside it."
     )
 
 
@@ -248,10 +253,11 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
     runs, cycles = int(ds["runs"]), int(ds["cycles_kept"])
     epochs = list(inputs.epochs)
     rmse, sd = rmse_overall(inputs.rmse)
+    mse, _ = mse_overall(inputs.rmse)
     last, folds = epochs[-1], np.shape(inputs.rmse)[2]
-    rmse_note = (
-        f"ours at {last} epochs (our largest milestone), {N_JOINTS} joints x {folds} folds; "
-        f"paper: from {paper.RMSE_SATURATION_EPOCHS} epochs on, printed as rad^2"
+    at = f"ours at {last} epochs (our largest milestone), {N_JOINTS} joints x {folds} folds"
+    printed = (
+        f'paper: "{paper.FIG6_LEVEL:g} radians^2" from {paper.RMSE_SATURATION_EPOCHS} epochs on'
     )
     cm, pm = mean_row(inputs.table5, "cm"), mean_row(inputs.table5, "pm")
     ratio_note = f"paper: {paper.TABLE5_MEAN_T_S['cm']:g} / {paper.TABLE5_MEAN_T_S['pm']:g} s"
@@ -278,13 +284,26 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
             "derived: cycles / runs",
         ),
         Comparison(
-            "Fig. 6: held-out RMSE at saturation (rad)",
-            paper.RMSE_SATURATION,
-            float(rmse[-1]),
-            rmse_note,
+            "Fig. 6: held-out MSE at saturation (rad², reading 'MSE 0.005 rad²')",
+            paper.FIG6_MSE_READING_RAD2,
+            float(mse[-1]),
+            f"{at}; {printed}, read as an MSE (the printed unit, the MSE loss)",
         ),
         Comparison(
-            "Fig. 6: its sd over folds (rad)",
+            "Fig. 6: held-out RMSE at saturation (rad, reading 'MSE 0.005 rad²')",
+            paper.FIG6_MSE_READING_RMSE_RAD,
+            float(rmse[-1]),
+            f"{at}; sqrt(0.005) rad; the MSE row above judges this reading",
+            "reference",
+        ),
+        Comparison(
+            "Fig. 6: held-out RMSE at saturation (rad, reading 'RMSE 0.005 rad')",
+            paper.FIG6_RMSE_READING_RAD,
+            float(rmse[-1]),
+            f"{at}; {printed}, read as an RMSE (the word root)",
+        ),
+        Comparison(
+            "Fig. 6: sd over folds of the RMSE (rad)",
             paper.RMSE_SATURATION_SD,
             float(sd[-1]),
             f"ours at {last} epochs, sd over folds of the joints' mean",
@@ -392,8 +411,23 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
 
 def _training_markdown(epochs: Sequence[int], rmse: np.ndarray) -> str:
     overall, sd = rmse_overall(rmse)
-    rows = [[str(e), fmt(m, 5), fmt(s, 5)] for e, m, s in zip(epochs, overall, sd, strict=True)]
-    return markdown_table(["epochs", "held-out RMSE (rad)", "sd over folds (rad)"], rows)
+    mse, mse_sd = mse_overall(rmse)
+    rows = [
+        [str(e), fmt(a, 6), fmt(b, 6), fmt(m, 5), fmt(s, 5)]
+        for e, a, b, m, s in zip(epochs, mse, mse_sd, overall, sd, strict=True)
+    ]
+    header = ["epochs", "held-out MSE (rad²)", "sd (rad²)", "held-out RMSE (rad)", "sd (rad)"]
+    return (
+        f'The paper: "the root mean squared error at {paper.FIG6_LEVEL:g} radians²" from '
+        f"{paper.RMSE_SATURATION_EPOCHS} epochs on, with a standard deviation of "
+        f"{paper.RMSE_SATURATION_SD:g} radians. The printed unit, Section 5.4's \"measured "
+        "according to the mean squared error\" and Keras' MSE loss read it as an MSE of "
+        f"{paper.FIG6_MSE_READING_RAD2:g} rad² (RMSE {paper.FIG6_MSE_READING_RMSE_RAD:.4f} rad); "
+        f"the word root reads it as an RMSE of {paper.FIG6_RMSE_READING_RAD:g} rad (MSE "
+        f"{paper.FIG6_RMSE_READING_MSE_RAD2:.2g} rad²). Both are judged above and drawn in "
+        "Figure 6. Per milestone, over all joints and folds (sd: over folds of the joints' "
+        "mean; a fold's MSE is its RMSE squared):\n\n" + markdown_table(header, rows)
+    )
 
 
 def _ratio(numerator: float, denominator: float) -> float:
@@ -434,10 +468,26 @@ def _t_ratio_explanation(table5: pd.DataFrame) -> str:
         f"took {cm_cycles:.1f} cycles ({cm_sim:.1f} s simulated) on average and PM's "
         f"{pm_cycles:.1f} ({pm_sim:.1f} s), which gives the ratio "
         f"{cm_t / pm_t:.2f}. The paper's {ratio:.2f} holds {paper_stall:.0f} s more for CM on "
-        f"the same route; in a Gazebo walk paced at real time its likely source is the robot "
-        f"waiting for its planner (the paper does not give its planning time). For our ratio to "
-        f"reach {ratio:.2f} with these walks, CM would have to spend {needed:.1f} s planning "
-        f"each cycle, {needed / (cm_compute / cm_cycles):.0f} times what ours takes."
+        f"the same route; if its T is a walk timed at real time (our reading: the paper does not "
+        f"say how it measured T), its likely source is the robot waiting for its planner (the "
+        f"paper does not give its planning time). The paper's CM trial 2 took "
+        f"{paper.TABLE5_T_S['cm'][1]:g} s, over its own {paper.TIME_LIMIT_S:g} s limit. "
+        f"For our ratio to reach {ratio:.2f} with these walks, CM would have to spend "
+        f"{needed:.1f} s planning each cycle, "
+        f"{needed / (cm_compute / cm_cycles):.0f} times what ours takes."
+    )
+
+
+def _table6_words() -> str:
+    """What Table 6's reference is (ours) and where the paper's text and table disagree."""
+    ext = paper.TABLE6_EXTREMES
+    (p_lo, p_hi), (r_lo, r_hi) = paper.TABLE6_TEXT_PITCH, paper.TABLE6_TEXT_ROLL
+    return (
+        "The paper does not say what its pitch and roll are relative to; relative to the "
+        "settled orientation the walk starts from is our choice. The paper's text quotes "
+        f"pitch {p_lo:g}..{p_hi:g} and roll {r_lo:g}..{r_hi:g} rad, which disagrees with its "
+        f"own table (extremes pitch {ext['pitch_min']:g}..{ext['pitch_max']:g}, roll "
+        f"{ext['roll_min']:g}..{ext['roll_max']:g} rad); we compare against the table."
     )
 
 
@@ -482,7 +532,7 @@ def build_report(inputs: ReportInputs) -> str:
         f"![Figure 3: joint trajectories of the data]({figs.fig3})",
         "## Training (Figure 6)",
         _training_markdown(inputs.epochs, inputs.rmse).rstrip(),
-        f"![Figure 6: RMSE against epochs]({figs.fig6})",
+        f"![Figure 6: MSE and RMSE against epochs]({figs.fig6})",
         "## Walking (Section 6)",
         f"{len(inputs.cm_walks)} CM trials and, at each milestone, "
         f"{max(map(len, inputs.pm_walks))} PM trials, {route}.",
@@ -491,6 +541,7 @@ def build_report(inputs: ReportInputs) -> str:
         _stop_rule_paragraph(inputs.table5),
         _t_ratio_explanation(inputs.table5),
         "### Table 6",
+        _table6_words(),
         table6_markdown(inputs.table6).rstrip(),
         "### Figures 7 and 8: the trials at every milestone",
         walks_markdown(milestone_groups).rstrip(),
