@@ -3,4 +3,4 @@
 exp: default
 profile: default
 datagen:
-  runs: 200                   # 400 runs take about 7.5 min here (docs/decisions.md)
+  runs: 200                   # the paper's 400 take twice as long (docs/decisions.md)
