@@ -196,7 +196,7 @@ def test_table5_shows_t_paced_per_cycle(walks, has_row):
     assert header[column - 1] == "CM T paced" and header[column + 1] == "CM paper D"
     row = next(r for r in t5.splitlines() if r.startswith("| mean"))
     assert [c.strip() for c in row.strip("|").split("|")][column] == per_cycle
-    assert "273.166 s" in t5 and "1/60 s" in t5
+    assert "273.166 s" in t5 and "the control period sets" in t5
 
 
 def test_mse_overall_squares_each_fold() -> None:

@@ -363,7 +363,7 @@ def table5_markdown(df: pd.DataFrame) -> str:
         "cycle) ends the same walks. T wall: wall-clock time of our walk; T paced: simulated "
         "time plus planning or inference time, the walk at real-time pacing (our reading of "
         "the paper's T, which the paper does not say how it measured); T paced/cycle: T paced "
-        "over cycles, set by the control period (1/60 s, 240 samples a cycle). The paper's "
+        "over cycles, whose scale the control period sets (a cycle is 240 of them). The paper's "
         "CM trial 2 (273.166 s) exceeds its own 250 s limit.\n\n"
         + markdown_table(header, rows)
         + f"\nCM/PM ratio of mean T: wall {fmt(wall, 3)}, paced {fmt(paced, 3)}; "
