@@ -1,4 +1,4 @@
-"""Figure 6: held-out RMSE against epochs (figures/fig6.png)."""
+"""Figure 6: held-out MSE and RMSE against epochs (figures/fig6.png)."""
 
 import json
 import sys

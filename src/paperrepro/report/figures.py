@@ -247,8 +247,9 @@ def fig8_time_vs_epochs(
     """Figure 8: mean walking time T (s) of the PM walks against epochs, two panels.
 
     (a) the wall-clock time of our walks; (b) the time at real-time pacing (simulated time
-    plus planning or inference time), the comparable of the paper's Gazebo T, with the
-    paper's values. ``pm_* (milestones, trials)``, ``cm_* (trials,)``, s; NaN left out.
+    plus planning or inference time), what we take the paper's T to be (our reading, as
+    docs/decisions.md says: the paper does not say how T was measured), with the paper's
+    values. ``pm_* (milestones, trials)``, ``cm_* (trials,)``, s; NaN left out.
     """
     epochs, pm_wall, cm_wall = _check_versus_epochs(
         epochs, pm_wall_s, cm_wall_s, "pm_wall_s", "cm_wall_s"

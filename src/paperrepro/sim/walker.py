@@ -210,7 +210,8 @@ class WalkResult:
         """T paced at real time: the simulated time plus the time the robot waits for its plans.
 
         A robot that executes in real time and computes each cycle before moving takes this
-        long; it is the comparable of the paper's T, which Gazebo ran at real time.
+        long. We read the paper's T as this (a Gazebo walk timed at real time); the paper
+        does not say how it measured T (docs/decisions.md).
         """
         return self.sim_time_s + self.compute_s
 
