@@ -136,6 +136,13 @@ class GaitConfig:
     swing_height: Number = Field(ge=0.0, le=0.2, description="apex of the swing foot (m)")
     # Zero would plan cycles that never move, and keep them as training data.
     stride_max: Number = Field(gt=0.0, le=0.5, description="largest body travel per cycle (m)")
+    # canonical: every cycle ends with the COM at rest at the nominal stance's COM about the
+    # new stance centre, after a closing four-leg shift; free: at rest anywhere in the last
+    # support triangle (docs/decisions.md, "Cycle boundaries").
+    cycle_end: Literal["canonical", "free"] = Field(description="how a cycle's COM ends")
+    closing_samples: Integer = Field(
+        ge=1, le=999, description="closing four-leg shift, of the last leg step (canonical)"
+    )
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -376,6 +383,13 @@ def _check_relations(cfg: Config | WalkSetup | EvalSetup) -> None:
         raise ConfigError(
             f"planner.miqp.shift_samples={list(shifts)}: expected a non-empty list of values "
             f"below the {SAMPLES_PER_ITERATION} samples of a leg step (the rest of a step swings)"
+        )
+    closing = gait.closing_samples if gait.cycle_end == "canonical" else 0
+    if shifts and max(shifts) + closing >= SAMPLES_PER_ITERATION:
+        raise ConfigError(
+            f"planner.gait.closing_samples={gait.closing_samples}: expected "
+            f"max(planner.miqp.shift_samples)={max(shifts)} plus it below the "
+            f"{SAMPLES_PER_ITERATION} samples of the last leg step (the rest of it swings)"
         )
     if not miqp.stride_fractions:
         raise ConfigError("planner.miqp.stride_fractions=[]: expected at least one stride")

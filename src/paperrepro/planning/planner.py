@@ -10,7 +10,13 @@ iteration and four iterations per cycle. Each candidate's QP is a
 
 The cycle's COM spline has two segments per iteration: the four-leg shift (support
 quadrilateral) and the swing (support triangle of the three other feet). It starts from the
-measured state and ends at rest anywhere the last triangle allows. The spline is the whole
+measured state. With ``planner.gait.cycle_end = canonical`` the last leg step ends with a
+closing four-leg shift of ``closing_samples`` (taken from its swing; the cycle stays 240
+samples), and the COM comes to rest at the nominal stance's COM about the new stance centre:
+every cycle then ends, and the next one starts, in the same state relative to its stance, so
+that a cycle's targets depend on (S, G) alone. With ``free`` the COM ends at rest anywhere the
+last triangle allows (the stance centre lies on that triangle's edge, too near to be reached
+with the ZMP margin), and the next cycle starts off centre. The spline is the whole
 robot's centre of mass (body and legs, at its nominal height): the body trajectory is then
 solved for, sample by sample, so that body and legs together put the COM on the spline. The
 legs are a fifth of the mass, and ignoring them (treating the body origin as the COM) moves
@@ -114,6 +120,9 @@ class CrawlPlanner:
         nominal = np.array([0.0, 0.0, g.hip_height, 0.0, 0.0, 0.0])
         com = kinematics.centre_of_mass(self.model, self.stance.angles, nominal)
         self.com_height = float(com[2])  # the legs hang below the hips
+        # Level body at the stance centre, nominal stance: the canonical COM about the centre.
+        self.com_offset = com[:2] - nominal[:2]
+        self.closing = g.closing_samples if g.cycle_end == "canonical" else 0
         self.structures = {
             shift: com_structure.com_qp_structure(
                 self._durations(shift),
@@ -126,7 +135,17 @@ class CrawlPlanner:
         self.solve = solve
 
     def _durations(self, shift: int) -> tuple[float, ...]:
-        return (shift * self.dt, (self.per_step - shift) * self.dt) * ITERATIONS_PER_CYCLE
+        """Segment durations (s): shift and swing per leg step, then the closing shift if any."""
+        steps = (shift * self.dt, (self.per_step - shift) * self.dt) * ITERATIONS_PER_CYCLE
+        if not self.closing:
+            return steps
+        last_swing = (self.per_step - shift - self.closing) * self.dt
+        return (*steps[:-1], last_swing, self.closing * self.dt)
+
+    def _swing_samples(self, shift: int, k: int) -> int:
+        """Samples of iteration ``k``'s swing (the last one gives up the closing shift)."""
+        closing = self.closing if k == ITERATIONS_PER_CYCLE - 1 else 0
+        return self.per_step - shift - closing
 
     def stance_centre(self, feet: np.ndarray) -> np.ndarray:
         """Where the body origin would be were the measured feet ``(4, 3)`` nominal (m)."""
@@ -163,7 +182,6 @@ class CrawlPlanner:
         direction = to_goal / distance
         order = gait.crawl_order(direction, self.model.hips[:, :2])
         start = np.column_stack([com_now[:2], np.asarray(base_vel)[:2], np.zeros(2)])
-        end = np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)])  # at rest
         weight = self.cfg.miqp.progress_weight
         margin = self.cfg.qp.zmp_margin
         labels = [
@@ -171,6 +189,15 @@ class CrawlPlanner:
             for k in range(ITERATIONS_PER_CYCLE)
             for phase in ("shift", "swing")
         ]
+        if self.closing:
+            labels.append(f"iteration {ITERATIONS_PER_CYCLE} closing shift")
+
+        def end_state(c: Candidate) -> np.ndarray:
+            if not self.closing:  # at rest, anywhere the last triangle allows
+                return np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)])
+            rest = centre + c.stride * direction + self.com_offset
+            return np.column_stack([rest, np.zeros(2), np.zeros(2)])
+
         qp_time = [0.0]
 
         def footholds(c: Candidate) -> np.ndarray:
@@ -191,11 +218,14 @@ class CrawlPlanner:
                     others = [i for i in range(N_LEGS) if i != leg]
                     halfplanes.append(support_polygon(now[others, :2]).halfplanes)
                     now[leg] = targets[leg]
+                if self.closing:
+                    halfplanes.append(support_polygon(now[:, :2]).halfplanes)
             except DegeneratePolygonError as exc:
                 raise miqp.Infeasible(f"{what}: {exc}") from None
             t = time.perf_counter()
             try:
-                qp = com_qp.ComQp(self.structures[c.shift], halfplanes, start, end, margin, labels)
+                structure = self.structures[c.shift]
+                qp = com_qp.ComQp(structure, halfplanes, start, end_state(c), margin, labels)
                 solution = self.solve(qp)
             except com_qp.ComQpInfeasible as exc:
                 raise miqp.Infeasible(f"{what}: {exc}") from None
@@ -262,8 +292,8 @@ class CrawlPlanner:
         zmp = zmp_at_height(xy, acc, h, self.gravity)
         feet_traj = np.broadcast_to(feet, (self.samples, N_LEGS, 3)).copy()
         stance = np.ones((self.samples, N_LEGS), dtype=bool)
-        swing = self.per_step - c.shift
         for k, leg in enumerate(order):
+            swing = self._swing_samples(c.shift, k)
             first = k * self.per_step + c.shift
             path = gait.swing_trajectory(feet[leg], targets[leg], swing, self.cfg.gait.swing_height)
             feet_traj[first : first + swing, leg] = path
