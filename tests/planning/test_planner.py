@@ -7,10 +7,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from paperrepro.config import Config, compose
+from paperrepro.config import Config, ConfigError, compose
 from paperrepro.planning import com_checks, com_qp
 from paperrepro.planning.com_solve import solve_com
 from paperrepro.planning.planner import CrawlPlanner, PlanningError
+from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import support_polygon
 from paperrepro.robot import kinematics as K
 from paperrepro.robot.kinematics import UnreachableError
@@ -43,9 +44,13 @@ def test_cycle_plan_reproduces_feet_com_and_footholds(planner: CrawlPlanner) -> 
     )
     com = K.centre_of_mass(planner.model, plan.joint_targets, pose)
     np.testing.assert_allclose(com[:, :2], plan.com[:, :2], atol=1e-5)
-    # One swing per leg, lasting what the chosen shift phase leaves of the 60-sample step.
+    # One swing per leg, lasting what the chosen shift phase leaves of the 60-sample step; the
+    # last leg's swing also leaves the closing shift.
     swing = 60 - plan.candidate.shift
-    assert (~plan.stance).sum(axis=0).tolist() == [swing] * 4
+    closing = planner.cfg.gait.closing_samples
+    swings = (~plan.stance).sum(axis=0)[list(plan.order)].tolist()
+    assert swings == [swing] * 3 + [swing - closing]
+    assert plan.stance[-closing:].all()
     assert (plan.stance.sum(axis=1) >= 3).all()
     # Every foot ends on its foothold: nominal around the new stance centre.
     centre = plan.centre + plan.candidate.stride * plan.direction
@@ -54,7 +59,9 @@ def test_cycle_plan_reproduces_feet_com_and_footholds(planner: CrawlPlanner) -> 
     np.testing.assert_allclose(plan.direction, [0.0, -1.0])
 
 
-def test_planned_zmp_holds_between_samples(planner: CrawlPlanner) -> None:
+@pytest.mark.parametrize("cycle_end", ["canonical", "free"])
+def test_planned_zmp_holds_between_samples(cycle_end: str) -> None:
+    planner = planner_for(compose([f"planner.gait.cycle_end={cycle_end}"]))
     plan = planner.plan_cycle(*at_rest(planner), np.array([0.7, 0.4]))
     sol = plan.com_solution
     assert sol.continuity_residual <= 1e-8
@@ -64,9 +71,13 @@ def test_planned_zmp_holds_between_samples(planner: CrawlPlanner) -> None:
         halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
         halfplanes.append(support_polygon(np.delete(feet, leg, axis=0)[:, :2]).halfplanes)
         feet[leg] = plan.feet[-1, leg]
+    if cycle_end == "canonical":
+        halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
+    assert len(halfplanes) == sol.coeffs.shape[0]
     dense = 10 * planner.cfg.qp.zmp_samples_per_segment
     margin = planner.cfg.qp.zmp_margin
-    assert com_checks.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-6
+    # 21 check samples a segment leave a few um between samples (com_structure's note).
+    assert com_checks.max_zmp_violation(sol, halfplanes, margin, dense) <= 1e-5
 
 
 @pytest.mark.parametrize("goal", [(0.0, -0.25), (0.8, 0.3), (-0.4, 0.9), (0.05, 0.13)])
@@ -79,6 +90,48 @@ def test_pruned_miqp_equals_brute_force(planner: CrawlPlanner, goal) -> None:
     assert slow.certificate.solved + slow.certificate.infeasible == 9
     assert fast.certificate.solved <= slow.certificate.solved
     np.testing.assert_array_equal(fast.joint_targets, slow.joint_targets)
+
+
+def continue_from(plan):
+    """The state a cycle's plan ends in: base pose, joints, at rest, feet."""
+    pose = np.r_[plan.base[-1], np.zeros(3)]
+    return pose, plan.joint_targets[-1], np.zeros(3), plan.feet[-1]
+
+
+def test_canonical_cycles_end_at_rest_at_the_stance_centre(planner: CrawlPlanner) -> None:
+    plan = planner.plan_cycle(*at_rest(planner, (0.02, -0.01)), np.array([0.8, 0.3]))
+    centre = plan.centre + plan.candidate.stride * plan.direction
+    np.testing.assert_allclose(plan.com[-1, :2], centre + planner.com_offset, atol=1e-9)
+    np.testing.assert_allclose(plan.base[-1, :2], centre, atol=1e-5)
+    sol = plan.com_solution
+    for derivative in (1, 2):
+        end = evaluate(sol.coeffs, sol.durations, np.array([np.sum(sol.durations)]), derivative)
+        np.testing.assert_allclose(end, 0.0, atol=1e-8)
+    # The pose the cycle ends in is the nominal stance about its centre.
+    np.testing.assert_allclose(plan.joint_targets[-1], planner.stance.angles, atol=1e-4)
+
+
+@pytest.mark.parametrize("goal", [(0.8, 0.3), (-0.4, 0.9)])
+def test_a_canonical_cycle_after_a_cycle_plans_as_from_the_nominal_stance(goal) -> None:
+    """(S, G) determine the targets: the second cycle equals a first cycle from the same
+    stance centre; under the free end it does not (the base rests in the last triangle)."""
+    differences = {}
+    for cycle_end in ("canonical", "free"):
+        planner = planner_for(compose([f"planner.gait.cycle_end={cycle_end}"]))
+        first = planner.plan_cycle(*at_rest(planner), np.array(goal))
+        second = planner.plan_cycle(*continue_from(first), np.array(goal))
+        centre = planner.stance_centre(first.feet[-1])
+        fresh = planner.plan_cycle(*at_rest(planner, centre), np.array(goal))
+        assert second.candidate == fresh.candidate
+        differences[cycle_end] = np.abs(second.joint_targets - fresh.joint_targets).max()
+    assert differences["canonical"] < 1e-3
+    assert differences["free"] > 0.05
+
+
+def test_closing_shift_must_leave_the_last_leg_a_swing() -> None:
+    with pytest.raises(ConfigError, match=r"^planner\.gait\.closing_samples=35: expected"):
+        compose(["planner.gait.closing_samples=35"])
+    compose(["planner.gait.closing_samples=35", "planner.gait.cycle_end=free"])
 
 
 def test_plans_are_deterministic(planner: CrawlPlanner) -> None:
