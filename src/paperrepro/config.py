@@ -143,6 +143,9 @@ class GaitConfig:
     closing_samples: Integer = Field(
         ge=1, le=999, description="closing four-leg shift, of the last leg step (canonical)"
     )
+    # heading: the crawl's lateral sequence relative to the walking direction (four orders,
+    # switching with the heading); fixed: the sequence of heading 0 (+x) for every heading.
+    leg_order: Literal["heading", "fixed"] = Field(description="swing order of the legs")
 
 
 @dataclass(frozen=True, config=SCHEMA)

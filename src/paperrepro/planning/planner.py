@@ -21,6 +21,8 @@ robot's centre of mass (body and legs, at its nominal height): the body trajecto
 solved for, sample by sample, so that body and legs together put the COM on the spline. The
 legs are a fifth of the mass, and ignoring them (treating the body origin as the COM) moves
 the real ZMP by about as much as the margin.
+The leg order is the crawl's lateral sequence relative to the walking direction
+(``planner.gait.leg_order = heading``), or that of heading 0 for every heading (``fixed``).
 The footholds are aimed from the measured stance centre (mean of the feet less the nominal
 offsets), not from the base, which rests off centre in the last support triangle.
 
@@ -123,6 +125,10 @@ class CrawlPlanner:
         # Level body at the stance centre, nominal stance: the canonical COM about the centre.
         self.com_offset = com[:2] - nominal[:2]
         self.closing = g.closing_samples if g.cycle_end == "canonical" else 0
+        # One order for every heading keeps the targets continuous in the heading.
+        forward = np.array([1.0, 0.0])
+        fixed = g.leg_order == "fixed"
+        self.fixed_order = gait.crawl_order(forward, self.model.hips[:, :2]) if fixed else None
         self.structures = {
             shift: com_structure.com_qp_structure(
                 self._durations(shift),
@@ -180,7 +186,7 @@ class CrawlPlanner:
         if distance < 1e-6:
             raise PlanningError(f"goal {list(goal)} is at the stance centre: nothing to plan")
         direction = to_goal / distance
-        order = gait.crawl_order(direction, self.model.hips[:, :2])
+        order = self.fixed_order or gait.crawl_order(direction, self.model.hips[:, :2])
         start = np.column_stack([com_now[:2], np.asarray(base_vel)[:2], np.zeros(2)])
         weight = self.cfg.miqp.progress_weight
         margin = self.cfg.qp.zmp_margin
