@@ -177,3 +177,14 @@ def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
 def test_unreachable_stance_is_one_line_naming_the_leg() -> None:
     with pytest.raises(UnreachableError, match=r"^leg 1: foot 0\.\d+ m out of reach"):
         planner_for(compose(["planner.gait.foot_reach=0.45"]))
+
+
+def test_a_fixed_leg_order_swings_the_same_legs_at_every_heading() -> None:
+    fixed = planner_for(compose(["planner.gait.leg_order=fixed"]))
+    by_heading = planner_for(compose())
+    orders, heading_orders = set(), set()
+    for angle in np.radians([0.0, 80.0, 170.0, 260.0]):
+        goal = 0.5 * np.array([np.cos(angle), np.sin(angle)])
+        orders.add(fixed.plan_cycle(*at_rest(fixed), goal).order)
+        heading_orders.add(by_heading.plan_cycle(*at_rest(by_heading), goal).order)
+    assert orders == {fixed.fixed_order} and len(heading_orders) == 4
