@@ -7,8 +7,8 @@ gait:
   swing_height: 0.04          # m
   stride_max: 0.10            # m of body travel per cycle
   cycle_end: canonical        # or free: where a cycle's COM comes to rest (docs/decisions.md)
-  closing_samples: 20         # closing four-leg shift at the end of the last leg step (canonical)
-  leg_order: heading          # or fixed: the +x walking order at every heading (docs/decisions.md)
+  closing_samples: 10         # closing four-leg shift at the end of the last leg step (canonical)
+  leg_order: fixed            # or heading: the crawl order turns with the walking direction
 qp:
   zmp_margin: 0.03            # m kept inside the support polygon
   zmp_samples_per_segment: 21 # check samples per spline segment, both ends included

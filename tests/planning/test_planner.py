@@ -181,7 +181,7 @@ def test_unreachable_stance_is_one_line_naming_the_leg() -> None:
 
 def test_a_fixed_leg_order_swings_the_same_legs_at_every_heading() -> None:
     fixed = planner_for(compose(["planner.gait.leg_order=fixed"]))
-    by_heading = planner_for(compose())
+    by_heading = planner_for(compose(["planner.gait.leg_order=heading"]))
     orders, heading_orders = set(), set()
     for angle in np.radians([0.0, 80.0, 170.0, 260.0]):
         goal = 0.5 * np.array([np.cos(angle), np.sin(angle)])
