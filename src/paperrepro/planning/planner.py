@@ -24,7 +24,8 @@ the real ZMP by about as much as the margin.
 The leg order is the crawl's lateral sequence relative to the walking direction
 (``planner.gait.leg_order = heading``), or that of heading 0 for every heading (``fixed``).
 The footholds are aimed from the measured stance centre (mean of the feet less the nominal
-offsets), not from the base, which rests off centre in the last support triangle.
+offsets), not from the base: the base follows the centre only up to tracking error, and under
+``free`` it rests off centre in the last support triangle.
 
 Discrete choices per cycle (one-hot binaries of the MIQP): the stride, a fraction of
 ``min(stride_max, distance left)``, and the shift-phase length. Objective: the COM's
