@@ -13,7 +13,8 @@ jitter_joints: 0.01           # rad, sd of the initial joint angles' offsets
 target_noise: 0.002           # rad, sd of the noise on every commanded joint target
 # The learned policy (PM).
 epochs: 5000                  # Table 5's PM milestone (the paper's best); the nearest of train.epochs
-fold_rule: fixed              # fixed: fold `fold` for every joint; best: each joint's lowest RMSE
+fold_rule: fixed              # fixed: fold `fold` for every joint; best: each joint's lowest RMSE;
+                              # all: each joint's final model of every cycle (train.final_model)
 fold: 0
 # Algorithm 1's stop test. algorithm1: as printed, |G - S| of the S read at the cycle's start,
 # tested after the cycle (the walk ends one cycle after first starting one within

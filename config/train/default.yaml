@@ -7,3 +7,4 @@ n_splits: 4
 n_repeats: 1
 random_state: 1               # paper: 1
 seed: 0
+final_model: false            # also fit each joint on every cycle (final.keras); eval.fold_rule=all needs it

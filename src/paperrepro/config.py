@@ -216,6 +216,7 @@ class TrainConfig:
     n_repeats: Integer = Field(ge=1, le=1000, description="RepeatedKFold repeats (paper: 240)")
     random_state: Seed = Field(description="RepeatedKFold seed (paper: 1)")
     seed: Seed = Field(description="weight initialisation and shuffle seed")
+    final_model: Flag = Field(description="also fit one model per joint on every cycle")
 
 
 # Algorithm 1's stop test as printed (steps 2 and 5: the S read before the cycle) or on a
@@ -254,7 +255,9 @@ class EvalConfig(WalkLimits):
     jitter_joints: Number = Field(ge=0.0, le=0.2, description="sd of the joints' offsets (rad)")
     target_noise: Number = Field(ge=0.0, le=0.2, description="sd of target noise (rad)")
     epochs: Integer = Field(ge=1, le=100000, description="PM milestone of Table 5 (nearest)")
-    fold_rule: Literal["fixed", "best"] = Field(description="fixed: eval.fold; best: lowest RMSE")
+    fold_rule: Literal["fixed", "best", "all"] = Field(
+        description="fixed: eval.fold; best: lowest RMSE; all: the final model of every cycle"
+    )
     fold: Integer = Field(ge=0, le=100000, description="the fold under fold_rule=fixed")
     heldout_pairs: Integer = Field(ge=0, le=10000, description="held-out start/goal pairs")
     heldout_seed: Seed = Field(description="their stream; must differ from datagen.seed")
@@ -432,6 +435,11 @@ def _check_relations(cfg: Config | WalkSetup | EvalSetup) -> None:
             raise ConfigError(
                 f"eval.fold={cfg.eval.fold}: expected a fold below train.n_splits * "
                 f"train.n_repeats = {folds}"
+            )
+        if cfg.eval.fold_rule == "all" and not train.final_model:
+            raise ConfigError(
+                "eval.fold_rule=all: expected train.final_model=true, which fits the model "
+                "of every cycle that fold_rule=all walks with"
             )
 
 

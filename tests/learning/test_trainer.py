@@ -48,6 +48,7 @@ def small_config(**changes) -> TrainConfig:
         n_repeats=1,
         random_state=1,
         seed=0,
+        final_model=False,
     )
     return dataclasses.replace(base, **changes)
 

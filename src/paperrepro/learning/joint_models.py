@@ -1,13 +1,16 @@
 """The proposed method's twelve joint models (Sec. 5): loaded once, evaluated as one array pass.
 
 Each joint's Table-4 MLP is loaded once from its fold's ``.keras`` file
-(``models/joint{j}/epochs{E}/fold{f}.keras``); its weights are then stacked into arrays and a
-cycle is one batched forward pass of all twelve in NumPy, with no framework call per cycle:
+(``models/joint{j}/epochs{E}/fold{f}.keras``, or ``final.keras`` for the final model); its
+weights are then stacked into arrays and a cycle is one batched forward pass of all twelve
+in NumPy, with no framework call per cycle:
 x (4,) -> ReLU(x W1 + b1) -> ReLU(. W2 + b2) -> . W3 + b3 = 240 targets per joint.
 ``tests/learning/test_joint_models.py`` checks it against ``model.predict``.
 
 Which fold serves each joint is ``eval.fold_rule``: ``fixed`` takes fold ``eval.fold`` for
-every joint, ``best`` each joint's fold with the lowest held-out RMSE in its ``metrics.json``.
+every joint, ``best`` each joint's fold with the lowest held-out RMSE in its ``metrics.json``,
+``all`` each joint's final model, fitted on every cycle (``train.final_model``; :data:`FINAL`
+in place of a fold number).
 """
 
 from __future__ import annotations
@@ -24,6 +27,9 @@ import numpy as np
 
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 
+FINAL = "final"  # the final model's "fold": final.keras, fitted on every cycle
+Fold = int | str  # a fold number, or FINAL
+
 
 class ModelFileError(FileNotFoundError):
     """A joint model that is missing or unusable (one line naming the joint and the file)."""
@@ -37,14 +43,27 @@ def _where(joint: int) -> str:
     return f"joint {joint} ({JOINT_NAMES[joint]})"
 
 
+def model_file(models_dir: str | os.PathLike[str], joint: int, epochs: int, fold: Fold) -> Path:
+    """The ``.keras`` file of fold ``fold`` (or the final model, :data:`FINAL`) of a joint."""
+    name = "final" if fold == FINAL else f"fold{fold}"
+    return joint_dir(models_dir, joint, epochs) / f"{name}.keras"
+
+
+def _what(fold: Fold) -> str:
+    return "the final model" if fold == FINAL else f"fold {fold}"
+
+
 def choose_folds(
     models_dir: str | os.PathLike[str], epochs: int, rule: str, fold: int
-) -> tuple[int, ...]:
-    """The fold serving each joint: ``fold`` for all (``fixed``) or each joint's best."""
+) -> tuple[Fold, ...]:
+    """The fold serving each joint: ``fold`` for all (``fixed``), each joint's best, or
+    :data:`FINAL` for all (``all``)."""
     if rule == "fixed":
         return (fold,) * N_JOINTS
+    if rule == "all":
+        return (FINAL,) * N_JOINTS
     if rule != "best":
-        raise ValueError(f"fold rule {rule!r}: expected 'fixed' or 'best'")
+        raise ValueError(f"fold rule {rule!r}: expected 'fixed', 'best' or 'all'")
     folds = []
     for j in range(N_JOINTS):
         path = joint_dir(models_dir, j, epochs) / "metrics.json"
@@ -117,9 +136,9 @@ def _archive_damage(path: Path) -> str:
 
 
 def load_joint_models(
-    models_dir: str | os.PathLike[str], epochs: int, folds: Sequence[int]
+    models_dir: str | os.PathLike[str], epochs: int, folds: Sequence[Fold]
 ) -> JointModels:
-    """Load fold ``folds[j]`` of each joint at milestone ``epochs`` with ``keras.saving``.
+    """Load fold ``folds[j]`` (or :data:`FINAL`) of each joint at ``epochs`` with ``keras.saving``.
 
     Call :func:`paperrepro.learning.backend.configure` first. A missing or unreadable file is a
     :class:`ModelFileError` naming the joint and the file.
@@ -130,17 +149,18 @@ def load_joint_models(
         raise ValueError(f"{len(folds)} folds: expected one per joint ({N_JOINTS})")
     weights, sources = [], []
     for j, fold in enumerate(folds):
-        path = joint_dir(models_dir, j, epochs) / f"fold{fold}.keras"
+        path = model_file(models_dir, j, epochs, fold)
         if not path.is_file():
+            hint = " (train.final_model=true)" if fold == FINAL else ""
             raise ModelFileError(
-                f"{_where(j)}: no model file {path}: expected fold {fold} of train_joint at "
-                f"{epochs} epochs"
+                f"{_where(j)}: no model file {path}: expected {_what(fold)} of train_joint at "
+                f"{epochs} epochs{hint}"
             )
         damage = _archive_damage(path)
         if damage:
             raise ModelFileError(
                 f"{_where(j)}: unreadable model file {path} ({damage}): expected the complete "
-                f".keras archive of fold {fold} at {epochs} epochs (rerun train_joint)"
+                f".keras archive of {_what(fold)} at {epochs} epochs (rerun train_joint)"
             )
         try:
             model = keras.saving.load_model(path, compile=False)

@@ -48,9 +48,13 @@ def table4_model(seed: int) -> keras.Sequential:
     return model
 
 
-def adam(learning_rate: float = 0.001) -> keras.optimizers.Adam:
-    """Adam with Keras' defaults (the paper's), at ``learning_rate``."""
-    return keras.optimizers.Adam(learning_rate=learning_rate, **ADAM_DEFAULTS)
+def adam(learning_rate: float = 0.001, name: str | None = None) -> keras.optimizers.Adam:
+    """Adam with Keras' defaults (the paper's), at ``learning_rate``.
+
+    ``name`` None takes Keras' next auto-numbered name ("adam_3"); a given name leaves that
+    count alone, so the optimizers made later in the process are named as without it.
+    """
+    return keras.optimizers.Adam(learning_rate=learning_rate, name=name, **ADAM_DEFAULTS)
 
 
 def compile_table4(
@@ -59,10 +63,14 @@ def compile_table4(
     *,
     jit_compile: bool | str = "auto",
     steps_per_execution: int = 1,
+    optimizer_name: str | None = None,
 ) -> keras.Model:
-    """Compile ``model`` with Adam (Keras defaults) and the mean squared error; returns it."""
+    """Compile ``model`` with Adam (Keras defaults) and the mean squared error; returns it.
+
+    ``optimizer_name`` as for :func:`adam`.
+    """
     model.compile(
-        optimizer=adam(learning_rate),
+        optimizer=adam(learning_rate, optimizer_name),
         loss=keras.losses.MeanSquaredError(),
         jit_compile=jit_compile,
         steps_per_execution=steps_per_execution,

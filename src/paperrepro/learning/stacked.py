@@ -158,14 +158,18 @@ def member_weights(model: keras.Model, k: int) -> list[np.ndarray]:
 
 
 def compile_stacked(
-    model: keras.Model, learning_rate: float, steps_per_execution: int
+    model: keras.Model,
+    learning_rate: float,
+    steps_per_execution: int,
+    optimizer_name: str | None = None,
 ) -> keras.Model:
     """Compile with Adam (Keras defaults), the member-summed MSE, per-member MSE logs.
 
-    ``jit_compile=True`` on both backends, ``steps_per_execution`` steps per compiled call.
+    ``jit_compile=True`` on both backends, ``steps_per_execution`` steps per compiled call;
+    ``optimizer_name`` as for :func:`paperrepro.learning.model.adam`.
     """
     model.compile(
-        optimizer=adam(learning_rate),
+        optimizer=adam(learning_rate, optimizer_name),
         loss=member_mse_sum,
         metrics=[MemberMSE(members_of(model))],
         jit_compile=True,
@@ -259,14 +263,16 @@ def member_model(
     momentum: dict[str, np.ndarray],
     velocity: dict[str, np.ndarray],
     learning_rate: float = 0.001,
+    optimizer_name: str | None = None,
 ) -> keras.Sequential:
     """One member as a plain compiled Table-4 model with its trained weights and Adam state.
 
     ``weights`` in Table-4 order (W1 (4, 16), b1 (16,), ...), the moments by weight name with
     the same shapes. The result is what training that member alone would have left: ready for
     ``keras.saving.save_model`` (``.keras``) and loadable without this module.
+    ``optimizer_name`` as for :func:`paperrepro.learning.model.adam`.
     """
-    member = compile_table4(table4_model(0), learning_rate)
+    member = compile_table4(table4_model(0), learning_rate, optimizer_name=optimizer_name)
     member.set_weights([np.asarray(w, dtype="float32") for w in weights])
     set_adam_state(member, iterations, momentum, velocity)
     return member

@@ -13,6 +13,10 @@ On disk (one writer, :meth:`TrainingState.save`, one reader, :meth:`TrainingStat
 and ``v_{name}`` per weight, and ``iterations``. The reader accepts exactly these keys: a
 missing, misspelt or extra key is an error naming the file and the key.
 
+The final model of ``train.final_model`` (one member trained on every cycle) has a state of
+its own in the same format with one member, ``final_state.npz`` (:func:`final_state_file`):
+it takes more steps per epoch than the folds, so its Adam step count differs.
+
 This module does not import Keras.
 """
 
@@ -57,6 +61,14 @@ def state_file(path: str | os.PathLike[str]) -> Path:
     """``path``, or the ``state.npz`` inside it if it is a folder."""
     path = Path(path)
     return path / "state.npz" if path.is_dir() else path
+
+
+def final_state_file(path: str | os.PathLike[str]) -> Path:
+    """The final model's ``final_state.npz`` beside the folds' state at ``path``.
+
+    ``path`` is a milestone's folder or its ``state.npz``, as for :func:`state_file`.
+    """
+    return state_file(path).with_name("final_state.npz")
 
 
 def _npz_keys() -> set[str]:
@@ -259,5 +271,6 @@ __all__ = [
     "StateSettings",
     "TrainingError",
     "TrainingState",
+    "final_state_file",
     "state_file",
 ]

@@ -20,6 +20,16 @@ Seeds (all derived from ``train.seed``, the joint and the fold, never from the g
 Generator, whose state is saved, so a resumed run draws the same orders as an uninterrupted
 one.
 
+The final model (``train.final_model``, served by ``eval.fold_rule=all``): after the folds,
+one more member per joint, fitted on every used cycle with nothing held out, the usual Keras
+practice after a k-fold evaluation. It is member F of the joint (F = the number of folds)
+for its seeds, ``table4_model(member_seed(seed, j, F))`` and its own order Generator, and
+trains for the same E epochs with the same optimiser and batch size 1, resuming from the
+previous milestone's ``final_state.npz`` like the folds. It takes n_used steps per epoch
+where a fold takes n_train, so it is a stacked model of its own; it is trained after every
+fold has been trained and saved, so the folds' outputs do not depend on it (they are the
+same bit for bit with the final model on or off).
+
 The pieces: :func:`start_state` (fresh, or the previous milestone's
 :class:`~paperrepro.learning.state.TrainingState`, checked), :func:`train_group` (one stacked
 model's folds from their state to the milestone, no files), :func:`evaluate_folds` (train
@@ -34,10 +44,15 @@ its presence marks a complete job, and a stale one is removed first):
 - ``loss.csv``: epoch 1..E, the mean over folds and each fold's mean training loss of that
   epoch (the MSE over the epoch's samples before each update, rad^2);
 - ``state.npz``: everything to resume (:class:`~paperrepro.learning.state.TrainingState`);
+- with ``train.final_model``: ``final.keras`` (the final model, as a fold's file) and
+  ``final_state.npz`` (its state, one member; its loss history is there);
 - ``metrics.json``: per fold the train and test MSE (rad^2) and RMSE (rad) of the trained
   model, their mean and standard deviation over folds (ddof 0), the epochs, the trimming,
   the backend and the timing (``wall_seconds`` of the whole call; ``train_seconds`` inside
-  ``fit``, XLA compilation included, from which the step rates are computed).
+  ``fit``, XLA compilation included, from which the step rates are computed); with
+  ``train.final_model`` also ``final``: the final model's member, seed, train MSE (rad^2)
+  and RMSE (rad) over every used cycle (no test figure: none is held out), last epoch's
+  loss and ``train_seconds`` (not counted in the folds' step rates).
 
 Determinism: the same data, config and seed give bit-identical weights (XLA on CPU with a
 fixed thread count). Import of Keras is deferred until :func:`train_joint` runs, so a
@@ -73,6 +88,7 @@ from paperrepro.learning.state import (
     StateSettings,
     TrainingError,
     TrainingState,
+    final_state_file,
     state_file,
 )
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
@@ -80,6 +96,9 @@ from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 DEFAULT_MAX_MEMBERS = 4  # members per stacked model: the fastest in benchmarks/train_step.py
 CHUNK_BYTES = 64 * 2**20  # the epochs laid out for one fit call stay below this
 OUTPUTS = 240
+# The final model's optimizers are named, not auto-numbered, so that the folds' optimizers
+# of later jobs in the same process are named ("adam_7") as without the final model.
+FINAL_OPTIMIZER = "adam_final"
 
 OnEpoch = Callable[[int, np.ndarray], None]
 
@@ -198,11 +217,41 @@ def start_state(
         if state.folds != folds:
             raise TrainingError(f"{path}: state has {state.folds} folds, expected {folds}")
         return state
+    return _fresh_state(settings, range(folds))
+
+
+def start_final_state(
+    previous: str | os.PathLike[str] | None, settings: StateSettings, milestone: int, member: int
+) -> TrainingState:
+    """Epoch 0 of the final model (member ``member``), or its state beside ``previous``.
+
+    ``previous`` is the previous milestone's ``state.npz`` or folder, as for
+    :func:`start_state`; the final model's state is its ``final_state.npz``. Raises
+    :class:`TrainingError` (one line naming the file) if it is missing (that milestone was
+    trained without ``train.final_model``), unreadable, foreign, or already at ``milestone``.
+    """
+    if previous is None:
+        return _fresh_state(settings, range(member, member + 1))
+    path = final_state_file(previous)
+    if not path.is_file():
+        raise TrainingError(
+            f"{path}: no final model state: expected the final_state.npz of the previous "
+            "milestone, trained with train.final_model=true"
+        )
+    state = TrainingState.load(path)
+    state.check_continues(settings, milestone, path)
+    if state.folds != 1:
+        raise TrainingError(f"{path}: state has {state.folds} members, expected 1")
+    return state
+
+
+def _fresh_state(settings: StateSettings, members: range) -> TrainingState:
+    """Epoch 0 of ``members``: Table-4 initial weights and order Generators by member."""
     from paperrepro.learning import stacked as st
 
     seed, joint = settings.seed, settings.joint
-    model = st.initial_stacked([member_seed(seed, joint, f) for f in range(folds)])
-    generators = [order_generator(seed, joint, f) for f in range(folds)]
+    model = st.initial_stacked([member_seed(seed, joint, f) for f in members])
+    generators = [order_generator(seed, joint, f) for f in members]
     return TrainingState.fresh(
         settings, st.stacked_weights(model), [g.bit_generator.state for g in generators]
     )
@@ -276,6 +325,25 @@ def evaluate_folds(
         err = pred.astype(np.float64) - Y_joint[idx.T].astype(np.float64)
         mse[group] = np.mean(err**2, axis=(0, 2))
     return mse
+
+
+def final_metrics(
+    state: TrainingState, cfg: TrainConfig, member: int, train_mse: float, train_seconds: float
+) -> dict:
+    """The ``final`` record of ``metrics.json``: the final model's fit to every used cycle.
+
+    ``train_mse`` rad^2 over all ``samples_used`` cycles; ``train_seconds`` its time in
+    :func:`train_group`.
+    """
+    return {
+        "member": member,
+        "seed": member_seed(cfg.seed, state.settings.joint, member),
+        "train_samples": state.settings.samples_used,
+        "train_mse_rad2": float(train_mse),
+        "train_rmse_rad": float(np.sqrt(train_mse)),
+        "final_epoch_loss_rad2": float(state.loss_history[-1, 0]),
+        "train_seconds": train_seconds,
+    }
 
 
 def _summary(values: np.ndarray) -> dict:
@@ -376,9 +444,16 @@ def _loss_csv(history: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _clean_stale(out_dir: Path) -> None:
-    """Remove a previous job's completion marker and any temporary files left by a kill."""
+def _clean_stale(out_dir: Path, final_model: bool) -> None:
+    """Remove a previous job's completion marker and any temporary files left by a kill.
+
+    Without ``final_model`` also a previous job's final model, which this job's metrics
+    would not describe.
+    """
     (out_dir / "metrics.json").unlink(missing_ok=True)
+    if not final_model:
+        (out_dir / "final.keras").unlink(missing_ok=True)
+        (out_dir / "final_state.npz").unlink(missing_ok=True)
     for leftover in out_dir.glob(".*.tmp*"):
         if leftover.is_file():
             leftover.unlink(missing_ok=True)
@@ -390,17 +465,27 @@ def write_fold_models(out_dir: Path, state: TrainingState, first: int) -> None:
     Each is a plain compiled Table-4 model with its fold's weights and Adam state
     (:func:`paperrepro.learning.stacked.member_model`), loadable with Keras alone.
     """
+    for k in range(state.folds):
+        _save_keras(_member_model(state, k), out_dir / f"fold{first + k}.keras")
+
+
+def write_final_model(out_dir: Path, state: TrainingState) -> None:
+    """``final_state.npz`` and ``final.keras`` (as a fold's file) of the one-member ``state``."""
+    state.save(final_state_file(out_dir))
+    _save_keras(_member_model(state, 0, FINAL_OPTIMIZER), out_dir / "final.keras")
+
+
+def _member_model(state: TrainingState, k: int, optimizer_name: str | None = None):
     from paperrepro.learning import stacked as st
 
-    for k in range(state.folds):
-        member = st.member_model(
-            [state.weights[name][k] for name in WEIGHT_NAMES],
-            state.iterations,
-            {name: m[k] for name, m in state.momentum.items()},
-            {name: v[k] for name, v in state.velocity.items()},
-            state.settings.learning_rate,
-        )
-        _save_keras(member, out_dir / f"fold{first + k}.keras")
+    return st.member_model(
+        [state.weights[name][k] for name in WEIGHT_NAMES],
+        state.iterations,
+        {name: m[k] for name, m in state.momentum.items()},
+        {name: v[k] for name, v in state.velocity.items()},
+        state.settings.learning_rate,
+        optimizer_name,
+    )
 
 
 def write_outputs(out_dir: Path, state: TrainingState, metrics: dict, started: float) -> dict:
@@ -419,9 +504,12 @@ def write_outputs(out_dir: Path, state: TrainingState, metrics: dict, started: f
 # --------------------------------------------------------------------------- the job
 
 
-def _progress(log, joint: int, group: slice, start: int, milestone: int, n_train: int) -> OnEpoch:
+def _progress(
+    log, joint: int, group: slice, start: int, milestone: int, n_train: int, name: str = ""
+) -> OnEpoch:
     """About 20 progress lines per job and the last epoch, with the group's step rate."""
     every = max(1, milestone // 20)
+    name = name or f"folds {group.start}-{group.stop - 1}"
     t0 = time.perf_counter()
 
     def report(epoch: int, losses: np.ndarray) -> None:
@@ -429,7 +517,7 @@ def _progress(log, joint: int, group: slice, start: int, milestone: int, n_train
             done = (epoch - start) * n_train * (group.stop - group.start)
             rate = done / max(time.perf_counter() - t0, 1e-9)
             log(
-                f"joint {joint} folds {group.start}-{group.stop - 1}: epoch "
+                f"joint {joint} {name}: epoch "
                 f"{epoch}/{milestone} train loss {losses.mean():.4e} rad^2 "
                 f"({rate:,.0f} member-steps/s)"
             )
@@ -470,10 +558,16 @@ def train_joint(
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _clean_stale(out_dir)
+    _clean_stale(out_dir, cfg.final_model)
     train_idx, test_idx = fold_indices(len(X), cfg)
     (n_folds, n_train), groups = train_idx.shape, member_groups(len(train_idx), max_members)
-    state = start_state(previous_state, state_settings(joint, cfg, X, Y_joint), milestone, n_folds)
+    settings = state_settings(joint, cfg, X, Y_joint)
+    state = start_state(previous_state, settings, milestone, n_folds)
+    # Checked before any training, so a missing final state stops the job at once; built
+    # after the folds (below), so their Keras objects are made in the same order as without.
+    resumed_final = None
+    if cfg.final_model and previous_state is not None:
+        resumed_final = start_final_state(previous_state, settings, milestone, n_folds)
     log(
         f"joint {joint} ({JOINT_NAMES[joint]}): {n_folds} folds x {n_train} samples, epochs "
         f"{state.epochs_done} -> {milestone}, backend {backend}, {len(X)} of {samples} cycles used"
@@ -505,6 +599,16 @@ def train_joint(
         max_members=max_members,
         train_seconds=train_seconds,
     )
+    if cfg.final_model:
+        metrics["final"] = _train_final(
+            X,
+            Y_joint,
+            cfg,
+            resumed_final or start_final_state(None, settings, milestone, n_folds),
+            milestone,
+            out_dir,
+            log,
+        )
     metrics = write_outputs(out_dir, final, metrics, started)
     log(
         f"joint {joint}: {milestone} epochs done, test RMSE "
@@ -513,17 +617,47 @@ def train_joint(
     return metrics
 
 
+def _train_final(
+    X: np.ndarray,
+    Y_joint: np.ndarray,
+    cfg: TrainConfig,
+    start: TrainingState,
+    milestone: int,
+    out_dir: Path,
+    log: Callable[[str], None],
+) -> dict:
+    """Train the final model on every row of X, write its files; its ``final`` record."""
+    from paperrepro.learning import stacked as st
+
+    member, joint = start.settings.n_splits * start.settings.n_repeats, start.settings.joint
+    rows = np.arange(len(X))[None]  # (1, n_used): one member, every cycle
+    model = st.compile_stacked(st.stacked_model(1), cfg.learning_rate, len(X), FINAL_OPTIMIZER)
+    group = slice(member, member + 1)
+    report = _progress(
+        log, joint, group, start.epochs_done, milestone, len(X), f"final model (member {member})"
+    )
+    t0 = time.perf_counter()
+    state = train_group(model, start, X, Y_joint, rows, milestone, report)
+    seconds = time.perf_counter() - t0
+    write_final_model(out_dir, state)
+    mse = evaluate_folds(state, X, Y_joint, rows, [slice(0, 1)])[0]
+    return final_metrics(state, cfg, member, mse, seconds)
+
+
 __all__ = [
     "DEFAULT_MAX_MEMBERS",
     "TrainingError",
     "evaluate_folds",
+    "final_metrics",
     "joint_metrics",
     "load_joint",
+    "start_final_state",
     "start_state",
     "state_settings",
     "train_group",
     "train_joint",
     "used_cycles",
+    "write_final_model",
     "write_fold_models",
     "write_outputs",
 ]
