@@ -38,6 +38,9 @@ def test_default_composes_to_typed_config(cfg: Config) -> None:
     assert cfg.eval.goal == (0.0, -0.25) and cfg.eval.stop_distance == 0.15
     assert cfg.eval.stop_rule == "algorithm1"  # Algorithm 1 as printed
     assert compose(["eval.stop_rule=fresh"]).eval.stop_rule == "fresh"
+    assert cfg.eval.fold_rule == "fixed" and cfg.train.final_model is False
+    final = compose(["eval.fold_rule=all", "train.final_model=true"])
+    assert (final.eval.fold_rule, final.train.final_model) == ("all", True)
 
 
 def test_paper_profile_sets_the_papers_protocol() -> None:
@@ -87,6 +90,9 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["sim.actuator=pd_torque"], None, ["sim.physics_hz=180", "pd_torque", ">= 240"]),
         (["eval.heldout_seed=0"], None, ["eval.heldout_seed=0", "datagen.seed=0"]),
         (["eval.fold=4"], None, ["eval.fold=4", "n_repeats = 4"]),
+        (["eval.fold_rule=all"], None, ["eval.fold_rule=all", "train.final_model=true"]),
+        (["eval.fold_rule=last"], None, ["eval.fold_rule", "'fixed', 'best', 'all'"]),
+        (["train.final_model=1"], None, ["train.final_model=1", "a boolean"]),
         (["eval.stop_rule=before"], None, ["eval.stop_rule", "'before'", "'algorithm1', 'fresh'"]),
         # The rules found accepted before and failing later, in a job or in the data.
         (["sim.physics_hz=100"], None, ["sim.physics_hz=100", "multiple", "control_rate_hz=60"]),

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from paperrepro.learning.joint_models import (
+    FINAL,
     JointModels,
     ModelFileError,
     choose_folds,
@@ -106,6 +107,20 @@ def test_bad_inputs_are_refused(saved_models) -> None:
         JointModels.from_weights([[]] * 11, [""] * 11)
 
 
+def test_fold_rule_all_loads_each_joints_final_model(saved_models, tmp_path) -> None:
+    root, _ = saved_models
+    for j in range(N_JOINTS):
+        src = joint_dir(root, j, EPOCHS) / "fold1.keras"
+        joint_dir(tmp_path, j, EPOCHS).mkdir(parents=True)
+        (joint_dir(tmp_path, j, EPOCHS) / "final.keras").write_bytes(src.read_bytes())
+    pm = load_joint_models(tmp_path, EPOCHS, choose_folds(tmp_path, EPOCHS, "all", 0))
+    assert pm.sources[5].endswith("joint5/epochs7/final.keras")
+    assert np.array_equal(pm.W3, load_joint_models(root, EPOCHS, [1] * N_JOINTS).W3)
+    (joint_dir(tmp_path, 4, EPOCHS) / "final.keras").unlink()
+    with pytest.raises(ModelFileError, match=r"^joint 4 .*final\.keras: expected the final model"):
+        load_joint_models(tmp_path, EPOCHS, [FINAL] * N_JOINTS)
+
+
 def test_fold_rule_best_takes_each_joints_lowest_test_rmse(tmp_path) -> None:
     best = []
     for j in range(N_JOINTS):
@@ -117,6 +132,9 @@ def test_fold_rule_best_takes_each_joints_lowest_test_rmse(tmp_path) -> None:
     assert choose_folds(tmp_path, EPOCHS, "best", 0) == tuple(best)
     assert best[:4] == [1, 2, 3, 0]
     assert choose_folds(tmp_path, EPOCHS, "fixed", 2) == (2,) * N_JOINTS
+    assert choose_folds(tmp_path, EPOCHS, "all", 2) == (FINAL,) * N_JOINTS
+    with pytest.raises(ValueError, match="fold rule 'last': expected 'fixed', 'best' or 'all'"):
+        choose_folds(tmp_path, EPOCHS, "last", 0)
     (joint_dir(tmp_path, 3, EPOCHS) / "metrics.json").unlink()
     with pytest.raises(ModelFileError, match=r"^joint 3 \(leg2_coxa\): no metrics file"):
         choose_folds(tmp_path, EPOCHS, "best", 0)

@@ -229,6 +229,82 @@ def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path) -
     assert_same_state(second, four_epochs)
 
 
+def assert_same_member(got: keras.Model, want: keras.Model, what: str) -> None:
+    """Equal weights, Adam step count and Adam variables, bit for bit."""
+    for a, b in zip(got.get_weights(), want.get_weights(), strict=True):
+        assert np.array_equal(a, b), f"{what}: max diff {np.abs(a - b).max()}"
+    assert int(got.optimizer.iterations.numpy()) == int(want.optimizer.iterations.numpy()), what
+    for a, b in zip(got.optimizer.variables, want.optimizer.variables, strict=True):
+        assert np.array_equal(a.numpy(), b.numpy()), f"{what}: {a.path}"
+
+
+def test_final_model_is_a_plain_fit_on_every_cycle_and_leaves_the_folds_alone(
+    tmp_path: Path, data, four_epochs: Path
+) -> None:
+    cfg = small_config(final_model=True)
+    first, second = tmp_path / "epochs2", tmp_path / "epochs4"
+    lines: list[str] = []
+    train_joint(*data, JOINT, cfg, 2, None, first, log=lines.append)
+    metrics = train_joint(*data, JOINT, cfg, 4, first, second, log=lines.append)
+    assert any("final model (member 4): epoch 4/4" in line for line in lines)
+    whole = tmp_path / "whole"
+    train_joint(*data, JOINT, cfg, 4, None, whole, log=lambda line: None)
+    final = keras.saving.load_model(second / "final.keras")
+    assert_same_member(final, keras.saving.load_model(whole / "final.keras"), "final model")
+    with np.load(second / "final_state.npz") as a, np.load(whole / "final_state.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for key in a.files:
+            assert np.array_equal(a[key], b[key]), key
+    # The final model is a Keras fit of 4 epochs on all 24 used cycles, seeded as member 4
+    # (the folds are members 0-3). Not bit for bit: a stacked model of one member is lowered
+    # by XLA otherwise than a Dense layer (one float32 ulp per step; also for folds with
+    # max_members=1), where stacked models of 2 or more members match plain fits exactly.
+    X, Y_joint = data[0][:24], data[1][:24]
+    alone = table4_model(member_seed(cfg.seed, JOINT, 4))
+    compile_table4(alone, cfg.learning_rate)
+    rng = order_generator(cfg.seed, JOINT, 4)
+    for _ in range(4):
+        order = rng.permutation(24)
+        alone.fit(X[order], Y_joint[order], batch_size=1, shuffle=False, epochs=1, verbose=0)
+    for got, want in zip(final.get_weights(), alone.get_weights(), strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
+    assert int(final.optimizer.iterations.numpy()) == 4 * 24
+    # The folds are those of the run without the final model, bit for bit.
+    assert_same_state(second, four_epochs)
+    for f in range(4):
+        got, want = (keras.saving.load_model(d / f"fold{f}.keras") for d in (second, four_epochs))
+        assert_same_member(got, want, f"fold {f}")
+    record = metrics["final"]
+    assert (record["member"], record["train_samples"]) == (4, 24)
+    assert record["seed"] == member_seed(cfg.seed, JOINT, 4)
+    mse = np.mean((final.predict(X, verbose=0).astype(np.float64) - Y_joint) ** 2)
+    assert record["train_mse_rad2"] == pytest.approx(mse, rel=1e-5)
+    assert record["train_rmse_rad"] == pytest.approx(np.sqrt(record["train_mse_rad2"]))
+    assert json.loads((second / "metrics.json").read_text())["final"] == record
+    assert "final" not in json.loads((four_epochs / "metrics.json").read_text())
+    with np.load(second / "final_state.npz") as saved:
+        assert saved["loss_history"].shape == (4, 1)
+        assert saved["loss_history"][-1, 0] == record["final_epoch_loss_rad2"]
+
+
+def test_final_model_needs_the_previous_final_state_and_off_removes_it(
+    tmp_path: Path, data, four_epochs: Path
+) -> None:
+    out = tmp_path / "epochs6"
+    with pytest.raises(
+        TrainingError,
+        match=r"final_state\.npz: no final model state: expected .*train\.final_model=true$",
+    ):
+        train_joint(*data, JOINT, small_config(final_model=True), 6, four_epochs, out)
+    assert not (out / "fold0.keras").exists()  # refused before any training
+    stale = tmp_path / "epochs2"
+    stale.mkdir()
+    for name in ("final.keras", "final_state.npz"):
+        (stale / name).write_bytes(b"from an earlier run")
+    train_joint(*data, JOINT, small_config(), 2, None, stale, log=lambda line: None)
+    assert not (stale / "final.keras").exists() and not (stale / "final_state.npz").exists()
+
+
 def test_is_deterministic_and_seeded(tmp_path: Path, data, four_epochs: Path) -> None:
     again, other = tmp_path / "again", tmp_path / "other"
     train_joint(*data, JOINT, small_config(), 4, None, again, log=lambda line: None)

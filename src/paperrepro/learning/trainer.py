@@ -28,7 +28,10 @@ trains for the same E epochs with the same optimiser and batch size 1, resuming 
 previous milestone's ``final_state.npz`` like the folds. It takes n_used steps per epoch
 where a fold takes n_train, so it is a stacked model of its own; it is trained after every
 fold has been trained and saved, so the folds' outputs do not depend on it (they are the
-same bit for bit with the final model on or off).
+same bit for bit with the final model on or off). A stacked model of one member is lowered
+by XLA otherwise than one of several, so the final model agrees with a plain Keras fit to
+about a float32 ulp per step, not bit for bit as the folds do (so would a fold trained with
+``max_members=1``); it is still deterministic, and resuming equals an uninterrupted run.
 
 The pieces: :func:`start_state` (fresh, or the previous milestone's
 :class:`~paperrepro.learning.state.TrainingState`, checked), :func:`train_group` (one stacked
