@@ -107,12 +107,25 @@ def code_hash(script):
     return digest.hexdigest()
 
 
+MODEL_DIR = f"{OUT}/models/joint{{joint}}/epochs{{epochs}}"
+# train.final_model: one more model per joint and milestone, on every cycle (fold_rule=all).
+FINAL_OUTPUTS = (
+    {"final": f"{MODEL_DIR}/final.keras", "final_state": f"{MODEL_DIR}/final_state.npz"}
+    if CFG.train.final_model
+    else {}
+)
+
+
 def previous_state(wildcards):
-    """train_joint: the state saved at the milestone before this one, none for the first."""
+    """train_joint: the state(s) saved at the milestone before this one, none for the first."""
     k = EPOCHS.index(int(wildcards.epochs))
     if k == 0:
         return []
-    return expand(rules.train_joint.output.state, joint=wildcards.joint, epochs=EPOCHS[k - 1])
+    output = rules.train_joint.output
+    states = [output.state]
+    if CFG.train.final_model:
+        states.append(output.final_state)
+    return expand(states, joint=wildcards.joint, epochs=EPOCHS[k - 1])
 
 
 # Evaluation walks (walk.smk, report.smk).
@@ -142,12 +155,16 @@ def joint_metrics(epochs):
 
 
 def joint_folds(epochs):
-    """The fold models a PM walk at milestone ``epochs`` reads: fold ``eval.fold`` of each
-    joint, or every fold where ``eval.fold_rule=best`` picks each joint's by its metrics."""
-    folds = rules.train_joint.output.folds
-    fixed = CFG.eval.fold_rule == "fixed"  # not in the if, which the lint takes for a rule
-    if fixed:
+    """The models a PM walk at milestone ``epochs`` reads: fold ``eval.fold`` of each joint
+    (``eval.fold_rule=fixed``), every fold (``best`` picks each joint's by its metrics), or
+    each joint's final model (``all``)."""
+    choice = CFG.eval.fold_rule
+    output = rules.train_joint.output
+    folds = output.folds
+    if choice == "fixed":
         folds = [folds[CFG.eval.fold]]
+    elif choice == "all":
+        folds = [output.final]
     return expand(folds, joint=JOINTS, epochs=epochs)
 
 

@@ -1,6 +1,5 @@
 # Training (Section 5.3): one job per joint and epoch milestone; milestone E resumes from the
 # state saved at the previous milestone, so the sweep costs one run to the largest E.
-MODEL_DIR = f"{OUT}/models/joint{{joint}}/epochs{{epochs}}"
 
 
 rule train_joint:
@@ -8,11 +7,13 @@ rule train_joint:
         dataset=rules.clean_dataset.output.cycles,
         previous=previous_state,
     output:
+        **FINAL_OUTPUTS,
         # metrics.json is written last: it marks the milestone complete.
         folds=expand(f"{MODEL_DIR}/fold{{fold}}.keras", fold=FOLDS, allow_missing=True),
         metrics=f"{MODEL_DIR}/metrics.json",
         state=f"{MODEL_DIR}/state.npz",
         loss=f"{MODEL_DIR}/loss.csv",
+        # train.final_model: the model fitted on every cycle after the folds.
     log:
         f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}.log",
     benchmark:

@@ -4,8 +4,9 @@
 This command's own options: ``method`` (``cm``, the planner online; ``pm``, the joint models),
 ``start`` and ``goal`` (m; default ``eval.start`` and ``eval.goal``), ``gui``, and for PM
 ``epochs`` (the milestone, default the nearest of ``train.epochs`` to ``eval.epochs``) and
-``models`` (default ``results/{exp}/models``; the fold is ``eval.fold_rule`` and
-``eval.fold``); ``trial=t`` applies evaluation trial t's seeded perturbation (default: none).
+``models`` (default ``results/{exp}/models``; the model is ``eval.fold_rule``'s: fold
+``eval.fold``, each joint's best fold, or its final model); ``trial=t`` applies evaluation
+trial t's seeded perturbation (default: none).
 Every other argument is a Hydra override of the experiment's config. Progress goes to stderr,
 one line per cycle; the last stdout line is one JSON object with the walk's figures.
 """
