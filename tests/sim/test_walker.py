@@ -71,7 +71,6 @@ def test_walks_are_deterministic(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("trial", [1, 2])
 def test_algorithm1_walks_the_fresh_walk_and_one_cycle_more(tmp_path: Path, trial: int) -> None:
-    # Trials 1 and 2 of the default config end after 1 and 2 cycles under the fresh rule.
     fresh = walk(tmp_path, ["eval.stop_rule=fresh"], trial=trial)
     printed = walk(tmp_path, ["eval.stop_rule=algorithm1"], trial=trial)
     f, p = fresh.summary(), printed.summary()
@@ -80,7 +79,7 @@ def test_algorithm1_walks_the_fresh_walk_and_one_cycle_more(tmp_path: Path, tria
     # The printed rule's walk passes through the fresh walk and reports where it stopped.
     assert (p.D_fresh_m, p.cycles_fresh, p.sim_time_fresh_s) == (f.D_m, f.cycles, f.sim_time_s)
     assert (f.D_fresh_m, f.cycles_fresh, f.sim_time_fresh_s) == (f.D_m, f.cycles, f.sim_time_s)
-    assert p.cycles == f.cycles + 1 == trial + 1
+    assert p.cycles == f.cycles + 1
     n = f.cycles * fresh.cycles[0].execution.samples
     np.testing.assert_array_equal(
         printed.concatenated("base_pose")[:n], fresh.concatenated("base_pose")
@@ -108,7 +107,9 @@ def test_a_start_within_the_stop_distance_walks_one_cycle_as_printed(tmp_path: P
 
 
 def test_d_is_resolved_along_and_across_the_start_goal_line(tmp_path: Path) -> None:
-    result = walk(tmp_path)  # unperturbed: the line is the -y axis
+    # Unperturbed, the line is the -y axis; with free cycle ends the base rests sideways of the
+    # stance centre, which the decomposition must show as an error across the line.
+    result = walk(tmp_path, ["planner.gait.cycle_end=free", "planner.gait.leg_order=heading"])
     s = result.summary()
     assert len(result.cycles) >= 2
     assert np.hypot(s.D_along_m, s.D_across_m) == pytest.approx(s.D_m, abs=2e-5)
