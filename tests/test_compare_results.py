@@ -70,3 +70,15 @@ def test_markdown_tables_compare_by_cells_not_padding(tmp_path: Path) -> None:
     assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] == []
     (tmp_path / "b" / "t.md").write_text("| x   |   D |\n|:----|----:|\n| 1   | 2.6 |\n")
     assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] != []
+
+
+def test_a_table_column_headed_by_a_time_is_left_out(tmp_path: Path) -> None:
+    for name, wall in (("a", "0.16"), ("b", "0.13")):
+        (tmp_path / name).mkdir()
+        text = f"| trial | D | T wall |\n|---|---:|---:|\n| 1 | 14.8 | {wall} |\n"
+        (tmp_path / name / "t.md").write_text(text)
+    assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] == []
+    (tmp_path / "b" / "t.md").write_text(
+        "| trial | D | T wall |\n|---|---:|---:|\n| 1 | 9.0 | 0.13 |\n"
+    )
+    assert compare_results.compare(tmp_path / "a", tmp_path / "b")[0] != []

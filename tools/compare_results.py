@@ -148,18 +148,36 @@ def compare_keras(old: Path, new: Path) -> list[str]:
 CELL_SPLIT = re.compile(r"(?<!\\)\|")
 
 
-def _table_row(line: str) -> str:
-    """A Markdown table row with its padding taken out, so that a table compares by its cells
-    (and a separator row by its alignments), not by the writer's column widths."""
-    cells = [c.strip() for c in CELL_SPLIT.split(line)[1:-1]]
-    if cells and all(c and set(c) <= set(":-") for c in cells):
-        cells = ["right" if c.endswith(":") else "left" for c in cells]
-    return "|" + "|".join(cells) + "|"
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in CELL_SPLIT.split(line)[1:-1]]
+
+
+def _is_separator(cells: list[str]) -> bool:
+    return bool(cells) and all(c and set(c) <= set(":-") for c in cells)
 
 
 def _masked(text: str) -> list[str]:
-    lines = [_table_row(line) if line.startswith("|") else line for line in text.splitlines()]
-    return [NUMBER.sub("#", line) if TIMED_LINE.search(line) else line for line in lines]
+    """The lines of a Markdown text as compared: tables by their cells, not the writer's
+    padding (a separator row by its alignments); the numbers of a line that speaks of time,
+    and those of a table column whose header does, replaced by ``#``."""
+    lines = text.splitlines()
+    out, timed = [], set()
+    for k, line in enumerate(lines):
+        if not line.startswith("|"):
+            out.append(NUMBER.sub("#", line) if TIMED_LINE.search(line) else line)
+            continue
+        cells = _cells(line)
+        if _is_separator(cells):
+            out.append("|" + "|".join("right" if c.endswith(":") else "left" for c in cells))
+            continue
+        following = _cells(lines[k + 1]) if k + 1 < len(lines) else []
+        if _is_separator(following):  # a header: it names the timed columns of its table
+            timed = {i for i, c in enumerate(cells) if TIMED_LINE.search(c)}
+        else:
+            cells = [NUMBER.sub("#", c) if i in timed else c for i, c in enumerate(cells)]
+        row = "|" + "|".join(cells) + "|"
+        out.append(NUMBER.sub("#", row) if cells and TIMED_LINE.search(cells[0]) else row)
+    return out
 
 
 def compare_text(old: Path, new: Path) -> list[str]:
