@@ -162,7 +162,7 @@ def test_tiny_profile_writes_the_tables_figures_and_report(tiny_results: Path) -
     table6 = pd.read_csv(out / "tables" / "table6.csv")
     assert len(table6) == 3 and table6["pitch_max"].notna().all()
     for name in ("table5.md", "table6.md"):
-        assert "\n| trial |" in (out / "tables" / name).read_text()
+        assert re.search(r"\n\|\s*trial\s*\|", (out / "tables" / name).read_text())
     for fig in ("fig6", "fig7", "fig8", "fig9"):
         assert (out / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "figures" / "pm_walk.gif").read_bytes()[:6] == b"GIF89a"
