@@ -127,7 +127,7 @@ def data() -> tuple[np.ndarray, np.ndarray]:
 def four_epochs(tmp_path_factory, data) -> Path:
     """An uninterrupted 4-epoch run of the small config."""
     out = tmp_path_factory.mktemp("uninterrupted") / "epochs4"
-    train_joint(*data, JOINT, small_config(), 4, None, out, log=lambda line: None)
+    train_joint(*data, JOINT, small_config(), 4, None, out)
     return out
 
 
@@ -156,7 +156,7 @@ def test_stacked_training_equals_separate_fits_bitwise_on_jax(tmp_path: Path, da
     # 8 folds in stacked models of at most 3 members (groups of 3, 2, 3): every member must
     # end with exactly the weights and Adam state of its own plain Keras fit.
     cfg = small_config(n_repeats=2)
-    train_joint(*data, JOINT, cfg, 3, None, tmp_path, log=lambda line: None, max_members=3)
+    train_joint(*data, JOINT, cfg, 3, None, tmp_path, max_members=3)
     for f, alone in enumerate(separate_fits(*data, cfg, 3)):
         stacked = keras.saving.load_model(tmp_path / f"fold{f}.keras")
         for got, want in zip(stacked.get_weights(), alone.get_weights(), strict=True):
@@ -190,7 +190,7 @@ TF_COMPARISON = """
     X, Y = t.small_dataset()
     Yj = Y[:, :, t.JOINT]
     cfg = t.small_config(backend="tensorflow")
-    t.train_joint(X, Yj, t.JOINT, cfg, 3, None, {out!r}, log=lambda line: None)
+    t.train_joint(X, Yj, t.JOINT, cfg, 3, None, {out!r})
     alone = t.separate_fits(X, Yj, cfg, 3, jit_compile="auto" if {deterministic} else True)
     diffs = []
     for f, model in enumerate(alone):
@@ -218,12 +218,17 @@ def test_stacked_training_equals_separate_fits_on_tensorflow(tmp_path: Path, ker
     assert max(result["diffs"]) == 0.0, result  # weights and Adam state, every fold
 
 
-def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path) -> None:
+def progress_lines(caplog) -> list[str]:
+    return [r.getMessage() for r in caplog.records if r.name == "paperrepro.learning.trainer"]
+
+
+def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path, caplog) -> None:
     cfg = small_config()
-    lines: list[str] = []
     first, second = tmp_path / "epochs2", tmp_path / "epochs4"
-    train_joint(*data, JOINT, cfg, 2, None, first, log=lines.append)
-    metrics = train_joint(*data, JOINT, cfg, 4, first / "state.npz", second, log=lines.append)
+    with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
+        train_joint(*data, JOINT, cfg, 2, None, first)
+        metrics = train_joint(*data, JOINT, cfg, 4, first / "state.npz", second)
+    lines = progress_lines(caplog)
     assert metrics["epochs_resumed_from"] == 2 and metrics["epochs_trained"] == 2
     assert any("epoch 3/4" in line for line in lines) and not any("epoch 5" in s for s in lines)
     assert_same_state(second, four_epochs)
@@ -239,16 +244,17 @@ def assert_same_member(got: keras.Model, want: keras.Model, what: str) -> None:
 
 
 def test_final_model_is_a_plain_fit_on_every_cycle_and_leaves_the_folds_alone(
-    tmp_path: Path, data, four_epochs: Path
+    tmp_path: Path, data, four_epochs: Path, caplog
 ) -> None:
     cfg = small_config(final_model=True)
     first, second = tmp_path / "epochs2", tmp_path / "epochs4"
-    lines: list[str] = []
-    train_joint(*data, JOINT, cfg, 2, None, first, log=lines.append)
-    metrics = train_joint(*data, JOINT, cfg, 4, first, second, log=lines.append)
+    with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
+        train_joint(*data, JOINT, cfg, 2, None, first)
+        metrics = train_joint(*data, JOINT, cfg, 4, first, second)
+    lines = progress_lines(caplog)
     assert any("final model (member 4): epoch 4/4" in line for line in lines)
     whole = tmp_path / "whole"
-    train_joint(*data, JOINT, cfg, 4, None, whole, log=lambda line: None)
+    train_joint(*data, JOINT, cfg, 4, None, whole)
     final = keras.saving.load_model(second / "final.keras")
     assert_same_member(final, keras.saving.load_model(whole / "final.keras"), "final model")
     with np.load(second / "final_state.npz") as a, np.load(whole / "final_state.npz") as b:
@@ -301,15 +307,15 @@ def test_final_model_needs_the_previous_final_state_and_off_removes_it(
     stale.mkdir()
     for name in ("final.keras", "final_state.npz"):
         (stale / name).write_bytes(b"from an earlier run")
-    train_joint(*data, JOINT, small_config(), 2, None, stale, log=lambda line: None)
+    train_joint(*data, JOINT, small_config(), 2, None, stale)
     assert not (stale / "final.keras").exists() and not (stale / "final_state.npz").exists()
 
 
 def test_is_deterministic_and_seeded(tmp_path: Path, data, four_epochs: Path) -> None:
     again, other = tmp_path / "again", tmp_path / "other"
-    train_joint(*data, JOINT, small_config(), 4, None, again, log=lambda line: None)
+    train_joint(*data, JOINT, small_config(), 4, None, again)
     assert_same_state(again, four_epochs)
-    train_joint(*data, JOINT, small_config(seed=1), 4, None, other, log=lambda line: None)
+    train_joint(*data, JOINT, small_config(seed=1), 4, None, other)
     a, b = read_state(other / "state.npz"), read_state(four_epochs / "state.npz")
     assert not np.array_equal(a["W3"], b["W3"])
 
@@ -322,12 +328,18 @@ KILLABLE = """
     import test_trainer as t
     X, Y = t.small_dataset()
 
-    def log(line):
-        print(line, flush=True)
-        if {stall} and "epoch 1/" in line:
-            time.sleep(600)  # stalls inside fit, mid-training, until killed
+    import logging
 
-    t.train_joint(X, Y[:, :, t.JOINT], t.JOINT, t.small_config(), 4, None, {out!r}, log=log)
+    class Stall(logging.Handler):
+        def emit(self, record):
+            line = record.getMessage()
+            print(line, flush=True)
+            if {stall} and "epoch 1/" in line:
+                time.sleep(600)  # stalls inside fit, mid-training, until killed
+
+    logging.getLogger("paperrepro").addHandler(Stall())
+    logging.getLogger("paperrepro").setLevel(logging.INFO)
+    t.train_joint(X, Y[:, :, t.JOINT], t.JOINT, t.small_config(), 4, None, {out!r})
     print("finished", flush=True)
 """
 

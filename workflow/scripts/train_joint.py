@@ -17,7 +17,10 @@ cfg = build(TrainConfig, snakemake.params.train, "train")
 # and XLA do not see Snakemake's limit otherwise).
 configure(cfg.backend, snakemake.threads)
 
+from paperrepro.io import log_to_stderr  # noqa: E402
 from paperrepro.learning.trainer import load_joint, train_joint  # noqa: E402
+
+log_to_stderr()  # progress lines into the job's log
 
 joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
 X, Y = load_joint(snakemake.input.dataset, joint)
@@ -29,6 +32,5 @@ train_joint(
     milestone,
     snakemake.input.previous[0] if snakemake.input.previous else None,
     Path(snakemake.output.metrics).parent,  # the folder of every output of the job
-    log=lambda line: print(line, file=sys.stderr, flush=True),
     threads=snakemake.threads,
 )

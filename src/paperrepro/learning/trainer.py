@@ -67,6 +67,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import os
 import time
 from collections.abc import Callable
@@ -102,6 +103,8 @@ OUTPUTS = 240
 # The final model's optimizers are named, not auto-numbered, so that the folds' optimizers
 # of later jobs in the same process are named ("adam_7") as without the final model.
 FINAL_OPTIMIZER = "adam_final"
+
+log = logging.getLogger(__name__)
 
 OnEpoch = Callable[[int, np.ndarray], None]
 
@@ -508,7 +511,7 @@ def write_outputs(out_dir: Path, state: TrainingState, metrics: dict, started: f
 
 
 def _progress(
-    log, joint: int, group: slice, start: int, milestone: int, n_train: int, name: str = ""
+    joint: int, group: slice, start: int, milestone: int, n_train: int, name: str = ""
 ) -> OnEpoch:
     """About 20 progress lines per job and the last epoch, with the group's step rate."""
     every = max(1, milestone // 20)
@@ -519,10 +522,14 @@ def _progress(
         if epoch % every == 0 or epoch == milestone:
             done = (epoch - start) * n_train * (group.stop - group.start)
             rate = done / max(time.perf_counter() - t0, 1e-9)
-            log(
-                f"joint {joint} {name}: epoch "
-                f"{epoch}/{milestone} train loss {losses.mean():.4e} rad^2 "
-                f"({rate:,.0f} member-steps/s)"
+            log.info(
+                "joint %d %s: epoch %d/%d train loss %.4e rad^2 (%s member-steps/s)",
+                joint,
+                name,
+                epoch,
+                milestone,
+                losses.mean(),
+                f"{rate:,.0f}",
             )
 
     return report
@@ -536,7 +543,6 @@ def train_joint(
     milestone: int,
     previous_state: str | os.PathLike[str] | None,
     out_dir: str | os.PathLike[str],
-    log: Callable[[str], None] = print,
     *,
     threads: int = 1,
     max_members: int = DEFAULT_MAX_MEMBERS,
@@ -546,7 +552,8 @@ def train_joint(
     ``X`` (n, 4) m and ``Y_joint`` (n, 240) rad are the cycles and this joint's targets;
     ``previous_state`` is the ``state.npz`` (or its folder) of the previous milestone, or
     None to start from scratch; outputs go to ``out_dir`` (see the module docstring).
-    ``log`` receives progress lines (about 20 per job, and the last epoch). ``threads`` sizes
+    Progress goes to this module's logger at INFO (about 20 lines per job, and the last
+    epoch). ``threads`` sizes
     the backend's thread pools if Keras is not imported yet (see
     :func:`paperrepro.learning.backend.configure`); ``max_members`` caps the members of one
     stacked model (larger groups leave the CPU caches; the grouping does not change any
@@ -571,16 +578,24 @@ def train_joint(
     resumed_final = None
     if cfg.final_model and previous_state is not None:
         resumed_final = start_final_state(previous_state, settings, milestone, n_folds)
-    log(
-        f"joint {joint} ({JOINT_NAMES[joint]}): {n_folds} folds x {n_train} samples, epochs "
-        f"{state.epochs_done} -> {milestone}, backend {backend}, {len(X)} of {samples} cycles used"
+    log.info(
+        "joint %d (%s): %d folds x %d samples, epochs %d -> %d, backend %s, %d of %d cycles used",
+        joint,
+        JOINT_NAMES[joint],
+        n_folds,
+        n_train,
+        state.epochs_done,
+        milestone,
+        backend,
+        len(X),
+        samples,
     )
     models, parts, train_seconds = {}, [], 0.0
     for group in groups:
         size = group.stop - group.start
         if size not in models:
             models[size] = st.compile_stacked(st.stacked_model(size), cfg.learning_rate, n_train)
-        report = _progress(log, joint, group, state.epochs_done, milestone, n_train)
+        report = _progress(joint, group, state.epochs_done, milestone, n_train)
         t0 = time.perf_counter()
         parts.append(
             train_group(
@@ -610,12 +625,14 @@ def train_joint(
             resumed_final or start_final_state(None, settings, milestone, n_folds),
             milestone,
             out_dir,
-            log,
         )
     metrics = write_outputs(out_dir, final, metrics, started)
-    log(
-        f"joint {joint}: {milestone} epochs done, test RMSE "
-        f"{metrics['test_rmse_rad']['mean']:.4e} +- {metrics['test_rmse_rad']['std']:.1e} rad"
+    log.info(
+        "joint %d: %d epochs done, test RMSE %.4e +- %.1e rad",
+        joint,
+        milestone,
+        metrics["test_rmse_rad"]["mean"],
+        metrics["test_rmse_rad"]["std"],
     )
     return metrics
 
@@ -627,7 +644,6 @@ def _train_final(
     start: TrainingState,
     milestone: int,
     out_dir: Path,
-    log: Callable[[str], None],
 ) -> dict:
     """Train the final model on every row of X, write its files; its ``final`` record."""
     from paperrepro.learning import stacked as st
@@ -637,7 +653,7 @@ def _train_final(
     model = st.compile_stacked(st.stacked_model(1), cfg.learning_rate, len(X), FINAL_OPTIMIZER)
     group = slice(member, member + 1)
     report = _progress(
-        log, joint, group, start.epochs_done, milestone, len(X), f"final model (member {member})"
+        joint, group, start.epochs_done, milestone, len(X), f"final model (member {member})"
     )
     t0 = time.perf_counter()
     state = train_group(model, start, X, Y_joint, rows, milestone, report)
