@@ -3,25 +3,14 @@
 from __future__ import annotations
 
 import json
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
 
-from paperrepro.sim.walker import WalkStatus
+from paperrepro.sim.walker import WalkStatus, WalkSummary
 
-KEYS = {
-    "status",
-    "D_m",
-    "T_s",
-    "sim_time_s",
-    "cycles",
-    "plan_ms_median",
-    "roll_min",
-    "roll_max",
-    "pitch_min",
-    "pitch_max",
-    "cop_inside_fraction",
-}
+KEYS = {f.name for f in fields(WalkSummary)}  # every figure of the walk, in its JSON
 CLOCKS = {"T_s", "compute_s", "physics_s", "other_s", "plan_ms_median"}
 CLOCKS |= {"T_paced_s", "T_paced_fresh_s"}
 WALK = ["method=cm", "start=[0,0]", "goal=[0,-0.25]"]
