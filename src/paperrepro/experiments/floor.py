@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NEIGHBOURS = 5  # k of the estimate (the audit of issue 11 used 5)
+NEIGHBOURS = 5  # k of the estimate (the value the audit of the default run used)
 _CHUNK_ROWS = 256  # rows of the (n, n) distance matrix held at once
 
 
