@@ -408,6 +408,13 @@ def fit_epochs(
     they run as Keras epochs ``initial_epoch + 1 .. initial_epoch + E``, batch size 1, no
     shuffling. ``on_epoch(epoch, losses)`` is called after each with the epoch number and
     the (K,) mean training losses (rad^2). Returns those losses, (E, K).
+
+    On JAX the epochs of a model of two or more members run in :class:`EpochScan` (Keras'
+    stateless API in one compiled ``lax.scan`` per epoch), which gives ``fit``'s weights,
+    Adam state and losses bit for bit; a one-member model (the final model) and TensorFlow
+    run in ``model.fit``: for one member XLA rounds the first epoch's mean loss of the scan
+    one ulp away from ``fit``'s (its weights are the same), and the final model's files
+    stay as they were.
     """
     epochs = len(xs) // steps_per_epoch
     if epochs * steps_per_epoch != len(xs) or epochs < 1:
@@ -419,6 +426,8 @@ def fit_epochs(
             f"model compiled with steps_per_execution={model.steps_per_execution}: "
             f"expected steps_per_epoch={steps_per_epoch}"
         )
+    if keras.backend.backend() == "jax" and members_of(model) > 1:
+        return EpochScan.of(model).fit(xs, ys, steps_per_epoch, initial_epoch, on_epoch)
     record = _EpochLosses(on_epoch)
     model.fit(
         EpochBlocks(xs, ys, steps_per_epoch),
@@ -432,6 +441,85 @@ def fit_epochs(
     return np.stack(record.losses)
 
 
+class EpochScan:
+    """A compiled stacked model's training epochs on JAX, one ``lax.scan`` per epoch.
+
+    What Keras' ``fit`` runs per step, without what this trainer does not use: the
+    forward pass by ``model.stateless_call``, the gradient of the member-summed MSE by
+    ``jax.value_and_grad``, the update by ``optimizer.stateless_apply``, and each member's
+    running squared error as :class:`MemberMSE` sums it (float32, before the update). No
+    loss tracker, no second metric pass, no per-epoch ``fit`` set-up; the weights and Adam's
+    variables stay on the device, donated from epoch to epoch, and go back into the Keras
+    variables once at the end of :meth:`fit`. The arithmetic of a step is Keras' own, so
+    the result equals ``fit`` bit for bit (``tests/learning/test_trainer.py``).
+    """
+
+    def __init__(self, model: keras.Model):
+        import jax
+
+        self.model = model
+        self.members = members_of(model)
+        self._epoch = jax.jit(self._scan, donate_argnums=(0, 1))
+
+    @classmethod
+    def of(cls, model: keras.Model) -> EpochScan:
+        """The (cached) epoch scan of ``model``: compiled once per epoch length."""
+        scan = getattr(model, "_paperrepro_epoch_scan", None)
+        if scan is None:
+            scan = cls(model)
+            model._paperrepro_epoch_scan = scan
+        return scan
+
+    def _loss(self, trainable, x, y):
+        y_pred, _ = self.model.stateless_call(trainable, [], x, training=True)
+        # Keras' "sum_over_batch_size" of one sample: the sample's loss itself.
+        return ops.sum(member_mse_sum(y, y_pred)), y_pred
+
+    def _step(self, carry, batch):
+        import jax
+
+        trainable, optimizer, total = carry
+        x, y = batch  # (1, K, 4) m and (1, K, 240) rad
+        (_, y_pred), grads = jax.value_and_grad(self._loss, has_aux=True)(trainable, x, y)
+        trainable, optimizer = self.model.optimizer.stateless_apply(optimizer, grads, trainable)
+        total = total + ops.sum(ops.mean(ops.square(y - y_pred), axis=-1), axis=0)
+        return (trainable, optimizer, total), None
+
+    def _scan(self, trainable, optimizer, xs, ys, epoch):
+        import jax
+
+        x, y = (jax.lax.dynamic_index_in_dim(a, epoch, keepdims=False) for a in (xs, ys))
+        total = ops.zeros((self.members,), dtype="float32")
+        (trainable, optimizer, total), _ = jax.lax.scan(
+            self._step, (trainable, optimizer, total), (x[:, None], y[:, None])
+        )
+        # MemberMSE's result: the float32 sum over the epoch's steps divided by their count.
+        return trainable, optimizer, total / ops.cast(x.shape[0], "float32")
+
+    def fit(self, xs, ys, steps_per_epoch, initial_epoch=0, on_epoch=None) -> np.ndarray:
+        """As :func:`fit_epochs` (its checks done); the (E, K) losses, rad^2."""
+        import jax.numpy as jnp
+
+        model = self.model
+        epochs = len(xs) // steps_per_epoch
+        xs = jnp.asarray(np.reshape(xs, (epochs, steps_per_epoch, self.members, -1)), "float32")
+        ys = jnp.asarray(np.reshape(ys, (epochs, steps_per_epoch, self.members, -1)), "float32")
+        # Copies: the scan donates its state, the Keras variables keep theirs until the end.
+        trainable = [jnp.array(v.value) for v in model.trainable_variables]
+        optimizer = [jnp.array(v.value) for v in model.optimizer.variables]
+        losses = []
+        for e in range(epochs):
+            trainable, optimizer, loss = self._epoch(trainable, optimizer, xs, ys, e)
+            losses.append(np.asarray(loss, dtype=np.float64))
+            if on_epoch is not None:
+                on_epoch(initial_epoch + e + 1, losses[-1])
+        for variable, value in zip(model.trainable_variables, trainable, strict=True):
+            variable.assign(value)
+        for variable, value in zip(model.optimizer.variables, optimizer, strict=True):
+            variable.assign(value)
+        return np.stack(losses)
+
+
 def predict_members(model: keras.Model, xs: np.ndarray) -> np.ndarray:
     """Outputs (n, K, 240) rad of every member for inputs ``xs`` (n, K, 4) m, in one call."""
     return np.asarray(ops.convert_to_numpy(model(np.asarray(xs, dtype="float32"))))
@@ -440,6 +528,7 @@ def predict_members(model: keras.Model, xs: np.ndarray) -> np.ndarray:
 __all__ = [
     "WEIGHT_NAMES",
     "EpochBlocks",
+    "EpochScan",
     "MemberMSE",
     "StackedDense",
     "adam_state",
