@@ -9,21 +9,35 @@ the TensorFlow backend (Keras' default compile), timed in a child process becaus
 backend is fixed per process. Both use the same thread count (default 1: on this 2-core
 machine two single-threaded jobs side by side beat one two-threaded job).
 
+It then times what the workflow runs: ``JOBS`` (2) training jobs at once, each its own
+process on one thread, as ``snakemake -c2`` runs them on two cores. Each job calls the
+trainer's real code path, :func:`paperrepro.learning.trainer.train_joint` (one joint of
+``N_SPLITS`` folds to ``--job-epochs`` epochs on synthetic cycle-shaped data of the paper's
+2508 cycles, with its evaluation, progress logging and saved ``.keras`` models and state),
+and reports the member-steps/s of its metrics and of its last progress line. Their rate
+counts XLA's compilation; the workflow's jobs pay it too.
+
 From the same measurements it extrapolates the training cost of the paper profile (12
 joints x 4 folds x 240 repeats x 1881 steps x 10000 epochs: the milestones resume, so the
 sweep costs its last milestone) and of the default profile, in CPU-hours.
 
-Last stdout line: JSON with ``us_per_member_step`` (at the trainer's group size),
-``baseline_us_per_step``, ``ratio``, the per-K figures and the extrapolations.
+Last stdout line: JSON with ``us_per_member_step`` (at the trainer's group size, one job
+alone), ``baseline_us_per_step``, ``ratio``, the per-K figures, the two jobs' figures
+(``jobs_us_per_member_step``: the slower job's; ``jobs_member_steps_per_second``: the slower
+job's, from its metrics; ``jobs_logged_member_steps_per_second``: from its last progress
+line) and the extrapolations.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
+import re
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -37,6 +51,9 @@ REPO = Path(__file__).resolve().parents[1]
 N_SPLITS = 4  # the paper's RepeatedKFold
 STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fold
 MEMBERS = (1, 2, 4, 8, 16, 32)
+JOBS = 2  # training jobs at once: snakemake -c2 on the two cores
+JOB_EPOCHS = 40
+RATE = re.compile(r"\(([\d,]+) member-steps/s")
 
 
 def synthetic(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -109,6 +126,75 @@ def run_baseline(steps: int, threads: int) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
+    """In this process: one workflow training job, ``train_joint`` of joint ``joint``."""
+    configure("jax", threads)
+    from paperrepro.config import TrainConfig
+    from paperrepro.learning.trainer import train_joint
+
+    lines: list[str] = []
+    handler = logging.Handler()
+    handler.emit = lambda record: lines.append(record.getMessage())
+    trainer_log = logging.getLogger("paperrepro.learning.trainer")
+    trainer_log.addHandler(handler)
+    trainer_log.setLevel(logging.INFO)
+    X, Y = synthetic(PAPER_CYCLES, seed=2 + joint)
+    cfg = TrainConfig(
+        backend="jax",
+        epochs=(epochs,),
+        batch_size=1,
+        learning_rate=0.001,
+        n_splits=N_SPLITS,
+        n_repeats=1,
+        random_state=1,
+        seed=0,
+        final_model=False,
+    )
+    metrics = train_joint(X, Y, joint, cfg, epochs, None, out, threads=threads)
+    rates = [float(m.group(1).replace(",", "")) for line in lines if (m := RATE.search(line))]
+    print(
+        json.dumps(
+            {
+                "joint": joint,
+                "member_steps_per_second": metrics["member_steps_per_second"],
+                "us_per_member_step": metrics["us_per_member_step"],
+                "logged_member_steps_per_second": rates[-1],
+                "train_seconds": metrics["train_seconds"],
+                "wall_seconds": metrics["wall_seconds"],
+            }
+        )
+    )
+
+
+def run_jobs(jobs: int, epochs: int, threads: int) -> list[dict]:
+    """``jobs`` training jobs started at once, each in its own process; their reports."""
+    with tempfile.TemporaryDirectory(prefix="train_step_jobs") as tmp:
+        procs = [
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    __file__,
+                    f"--job-child={j}",
+                    f"--job-epochs={epochs}",
+                    f"--threads={threads}",
+                    f"--out={tmp}/joint{j}",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+            )
+            for j in range(jobs)
+        ]
+        results = []
+        for proc in procs:
+            out, err = proc.communicate()
+            if proc.returncode != 0:
+                raise SystemExit(f"training job failed: {err.strip().splitlines()[-1:]}")
+            results.append(json.loads(out.strip().splitlines()[-1]))
+    return results
+
+
 def cpu_hours(member_steps: float, us: float, threads: int) -> float:
     """CPU-hours of ``member_steps`` at ``us`` wall microseconds each on ``threads`` cores."""
     return member_steps * us * threads / 3.6e9
@@ -150,10 +236,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=STEPS, help="steps per epoch")
     parser.add_argument("--epochs", type=int, default=3, help="timed epochs per K")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=JOBS, help="training jobs at once (0: none)")
+    parser.add_argument("--job-epochs", type=int, default=JOB_EPOCHS, help="epochs per job")
     parser.add_argument("--baseline-child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--job-child", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--out", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.baseline_child:
         baseline_child(args.steps, args.threads)
+        return
+    if args.job_child is not None:
+        job_child(args.job_child, args.job_epochs, args.threads, args.out)
         return
 
     configure("jax", args.threads)
@@ -169,6 +262,15 @@ def main() -> None:
             f"({row['us_per_step']:8.1f} us/step, first epoch {row['first_epoch_s']:.1f} s)"
         )
     best = min(by_k, key=lambda k: by_k[k]["us_per_member_step"])
+    jobs = run_jobs(args.jobs, args.job_epochs, args.threads) if args.jobs else []
+    for job in jobs:
+        print(
+            f"training job {job['joint']} of {len(jobs)} at once ({args.job_epochs} epochs): "
+            f"{job['us_per_member_step']:.2f} us/member-step, "
+            f"{job['member_steps_per_second']:,.0f} member-steps/s "
+            f"(last progress line {job['logged_member_steps_per_second']:,.0f}), "
+            f"train {job['train_seconds']:.1f} s of {job['wall_seconds']:.1f} s"
+        )
     baseline = run_baseline(args.steps, args.threads)
     ours = by_k[DEFAULT_MAX_MEMBERS]["us_per_member_step"]
     ratio = baseline["us_per_step"] / ours
@@ -207,8 +309,18 @@ def main() -> None:
         "paper_baseline_cpu_hours": cost["paper"]["baseline_cpu_hours"],
         "default_cpu_hours": cost["default"]["cpu_hours"],
         "default_baseline_cpu_hours": cost["default"]["baseline_cpu_hours"],
-        "goal_us_per_member_step": 20.0,
-        "goal_ratio": 50.0,
+        "jobs": len(jobs),
+        "job_epochs": args.job_epochs,
+        "jobs_us_per_member_step": max((j["us_per_member_step"] for j in jobs), default=None),
+        "jobs_member_steps_per_second": min(
+            (round(j["member_steps_per_second"]) for j in jobs), default=None
+        ),
+        "jobs_logged_member_steps_per_second": min(
+            (round(j["logged_member_steps_per_second"]) for j in jobs), default=None
+        ),
+        "goal_us_per_member_step": 8.0,
+        "goal_ratio": 200.0,
+        "goal_jobs_member_steps_per_second": 125000,
     }
     print(json.dumps(result))
 

@@ -120,7 +120,9 @@ def test_configure_sets_backend_and_thread_pools() -> None:
     assert tf_env["OMP_NUM_THREADS"] == tf_env["NPROC"] == "3"
     assert tf_env["XLA_FLAGS"] is None and tf_env["TF_CPP_MIN_LOG_LEVEL"] == "2"
     assert jax_env["KERAS_BACKEND"] == "jax" and jax_env["NPROC"] == "1"
-    assert jax_env["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=false"
+    assert jax_env["XLA_FLAGS"] == (
+        "--xla_cpu_copy_insertion_use_region_analysis=true --xla_cpu_multi_thread_eigen=false"
+    )
 
 
 def test_adam_state_round_trips_through_the_public_optimizer_api() -> None:

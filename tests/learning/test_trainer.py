@@ -7,6 +7,7 @@ import dataclasses
 import json
 import os
 import queue
+import re
 import signal
 import subprocess
 import sys
@@ -452,3 +453,18 @@ def test_missing_corrupt_or_foreign_state_is_a_one_line_error(
         message = str(info.value)
         assert "\n" not in message and str(path) in message and text in message
     assert not (tmp_path / "out" / "metrics.json").exists()
+
+
+def test_progress_lines_come_every_minute_with_rate_and_time_left(monkeypatch, caplog) -> None:
+    from paperrepro.learning import trainer
+
+    losses = np.full(4, 0.25)
+    with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
+        report = trainer._progress(JOINT, slice(0, 4), 0, 100, 18)  # a line every 5 epochs
+        report(1, losses)
+        assert progress_lines(caplog) == []  # epoch 1, less than a minute in
+        monkeypatch.setattr(trainer, "PROGRESS_SECONDS", 0.0)
+        report(2, losses)
+    (line,) = progress_lines(caplog)
+    assert line.startswith(f"joint {JOINT} folds 0-3: epoch 2/100 train loss 2.5000e-01 rad^2 (")
+    assert re.search(r"\(\d[\d,]* member-steps/s, (\d+h)?\d+m\d\ds left\)$", line), line

@@ -10,7 +10,12 @@ first ``import keras`` (or ``jax`` / ``tensorflow``) of the process. It sets, fo
   intra-op (``tf_XLAEigen``) thread pool, and, for N = 1, ``--xla_cpu_multi_thread_eigen=false``
   in ``XLA_FLAGS`` (Eigen kernels on the calling thread). XLA rejects unknown ``--`` flags and
   silently ignores bare words, so ``intra_op_parallelism_threads=N`` is not used: this XLA
-  does not read it;
+  does not read it; and, for JAX only, ``--xla_cpu_copy_insertion_use_region_analysis=true``:
+  without it XLA copies every weight at every step of the trainer's ``lax.scan`` (the old
+  weights are still read when the new ones are written into the loop's buffers); the region
+  analysis proves the copies unneeded. It changes no arithmetic (the trained weights are the
+  same bit for bit) and saves about a tenth of a member-step (``benchmarks/train_step.py``).
+  TensorFlow's XLA does not know the flag (an unknown flag is fatal), so it is not set there;
 - TensorFlow: ``TF_NUM_INTRAOP_THREADS=N`` and ``TF_NUM_INTEROP_THREADS=N``, read when TF's
   runtime starts (the same as ``tf.config.threading.set_*_parallelism_threads`` before any op);
 - ``OMP_NUM_THREADS=N`` for any OpenMP / oneDNN code underneath;
@@ -29,6 +34,8 @@ import sys
 
 BACKENDS = ("jax", "tensorflow")
 _EIGEN_SINGLE = "--xla_cpu_multi_thread_eigen=false"
+_REGION_ANALYSIS = "--xla_cpu_copy_insertion_use_region_analysis=true"
+_MANAGED = (_EIGEN_SINGLE, _REGION_ANALYSIS)
 
 
 class BackendError(RuntimeError):
@@ -61,7 +68,9 @@ def configure(backend: str, threads: int) -> None:
     os.environ["TF_NUM_INTRAOP_THREADS"] = n
     os.environ["TF_NUM_INTEROP_THREADS"] = n
     os.environ["NPROC"] = n
-    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if f != _EIGEN_SINGLE]
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if f not in _MANAGED]
+    if backend == "jax":
+        flags.append(_REGION_ANALYSIS)
     if threads == 1:
         flags.append(_EIGEN_SINGLE)
     if flags:

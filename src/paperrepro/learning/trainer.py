@@ -510,27 +510,49 @@ def write_outputs(out_dir: Path, state: TrainingState, metrics: dict, started: f
 # --------------------------------------------------------------------------- the job
 
 
+PROGRESS_LINES = 20  # progress lines per group and milestone, besides the last epoch's
+PROGRESS_SECONDS = 60.0  # and at least one a minute on long milestones
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    return f"{hours}h{rest // 60:02d}m" if hours else f"{rest // 60}m{rest % 60:02d}s"
+
+
 def _progress(
     joint: int, group: slice, start: int, milestone: int, n_train: int, name: str = ""
 ) -> OnEpoch:
-    """About 20 progress lines per job and the last epoch, with the group's step rate."""
-    every = max(1, milestone // 20)
+    """Progress lines of one group: about 20 per milestone, the last epoch, one a minute.
+
+    Each gives the epoch, the group's mean training loss, its member-steps per second since
+    the group started (compilation included) and the time left at that rate.
+    """
+    every = max(1, milestone // PROGRESS_LINES)
     name = name or f"folds {group.start}-{group.stop - 1}"
+    members = group.stop - group.start
     t0 = time.perf_counter()
+    last = t0
 
     def report(epoch: int, losses: np.ndarray) -> None:
-        if epoch % every == 0 or epoch == milestone:
-            done = (epoch - start) * n_train * (group.stop - group.start)
-            rate = done / max(time.perf_counter() - t0, 1e-9)
-            log.info(
-                "joint %d %s: epoch %d/%d train loss %.4e rad^2 (%s member-steps/s)",
-                joint,
-                name,
-                epoch,
-                milestone,
-                losses.mean(),
-                f"{rate:,.0f}",
-            )
+        nonlocal last
+        now = time.perf_counter()
+        if epoch % every and epoch != milestone and now - last < PROGRESS_SECONDS:
+            return
+        last = now
+        elapsed = max(now - t0, 1e-9)
+        rate = (epoch - start) * n_train * members / elapsed
+        left = elapsed / (epoch - start) * (milestone - epoch)
+        log.info(
+            "joint %d %s: epoch %d/%d train loss %.4e rad^2 (%s member-steps/s, %s left)",
+            joint,
+            name,
+            epoch,
+            milestone,
+            losses.mean(),
+            f"{rate:,.0f}",
+            _duration(left),
+        )
 
     return report
 
@@ -552,9 +574,10 @@ def train_joint(
     ``X`` (n, 4) m and ``Y_joint`` (n, 240) rad are the cycles and this joint's targets;
     ``previous_state`` is the ``state.npz`` (or its folder) of the previous milestone, or
     None to start from scratch; outputs go to ``out_dir`` (see the module docstring).
-    Progress goes to this module's logger at INFO (about 20 lines per job, and the last
-    epoch). ``threads`` sizes
-    the backend's thread pools if Keras is not imported yet (see
+    Progress goes to this module's logger at INFO (about 20 lines per group, the last epoch
+    and at least one a minute, each with member-steps/s and the time left; the last line
+    gives the folds' member-steps/s of the milestone). ``threads`` sizes the backend's
+    thread pools if Keras is not imported yet (see
     :func:`paperrepro.learning.backend.configure`); ``max_members`` caps the members of one
     stacked model (larger groups leave the CPU caches; the grouping does not change any
     member's result). Returns the metrics also written to ``metrics.json``.
@@ -628,11 +651,14 @@ def train_joint(
         )
     metrics = write_outputs(out_dir, final, metrics, started)
     log.info(
-        "joint %d: %d epochs done, test RMSE %.4e +- %.1e rad",
+        "joint %d: %d epochs done, test RMSE %.4e +- %.1e rad; folds trained at %s "
+        "member-steps/s (%.2f us each)",
         joint,
         milestone,
         metrics["test_rmse_rad"]["mean"],
         metrics["test_rmse_rad"]["std"],
+        f"{metrics['member_steps_per_second']:,.0f}",
+        metrics["us_per_member_step"],
     )
     return metrics
 
