@@ -485,13 +485,12 @@ class EpochScan:
         total = total + ops.sum(ops.mean(ops.square(y - y_pred), axis=-1), axis=0)
         return (trainable, optimizer, total), None
 
-    def _scan(self, trainable, optimizer, xs, ys, epoch):
+    def _scan(self, trainable, optimizer, x, y):
         import jax
 
-        x, y = (jax.lax.dynamic_index_in_dim(a, epoch, keepdims=False) for a in (xs, ys))
         total = ops.zeros((self.members,), dtype="float32")
         (trainable, optimizer, total), _ = jax.lax.scan(
-            self._step, (trainable, optimizer, total), (x[:, None], y[:, None])
+            self._step, (trainable, optimizer, total), (x, y)
         )
         # MemberMSE's result: the float32 sum over the epoch's steps divided by their count.
         return trainable, optimizer, total / ops.cast(x.shape[0], "float32")
@@ -502,14 +501,17 @@ class EpochScan:
 
         model = self.model
         epochs = len(xs) // steps_per_epoch
-        xs = jnp.asarray(np.reshape(xs, (epochs, steps_per_epoch, self.members, -1)), "float32")
-        ys = jnp.asarray(np.reshape(ys, (epochs, steps_per_epoch, self.members, -1)), "float32")
+        # One epoch's batches of one sample, (steps, 1, K, n): every call has the same
+        # shapes, so the scan compiles once, whatever the number of epochs of a chunk.
+        xs = np.ascontiguousarray(xs, dtype="float32")[:, None]
+        ys = np.ascontiguousarray(ys, dtype="float32")[:, None]
         # Copies: the scan donates its state, the Keras variables keep theirs until the end.
         trainable = [jnp.array(v.value) for v in model.trainable_variables]
         optimizer = [jnp.array(v.value) for v in model.optimizer.variables]
         losses = []
         for e in range(epochs):
-            trainable, optimizer, loss = self._epoch(trainable, optimizer, xs, ys, e)
+            steps = slice(e * steps_per_epoch, (e + 1) * steps_per_epoch)
+            trainable, optimizer, loss = self._epoch(trainable, optimizer, xs[steps], ys[steps])
             losses.append(np.asarray(loss, dtype=np.float64))
             if on_epoch is not None:
                 on_epoch(initial_epoch + e + 1, losses[-1])
