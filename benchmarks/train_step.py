@@ -52,7 +52,7 @@ N_SPLITS = 4  # the paper's RepeatedKFold
 STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fold
 MEMBERS = (1, 2, 4, 8, 16, 32)
 JOBS = 2  # training jobs at once: snakemake -c2 on the two cores
-JOB_EPOCHS = 40
+JOB_EPOCHS = 150  # the default profile's second milestone trains 150 epochs (50 -> 200)
 RATE = re.compile(r"\(([\d,]+) member-steps/s")
 
 
@@ -150,7 +150,9 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
         seed=0,
         final_model=False,
     )
+    cpu = time.process_time()
     metrics = train_joint(X, Y, joint, cfg, epochs, None, out, threads=threads)
+    cpu = time.process_time() - cpu
     rates = [float(m.group(1).replace(",", "")) for line in lines if (m := RATE.search(line))]
     print(
         json.dumps(
@@ -161,6 +163,11 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
                 "logged_member_steps_per_second": rates[-1],
                 "train_seconds": metrics["train_seconds"],
                 "wall_seconds": metrics["wall_seconds"],
+                # The job's CPU time (evaluation and saving included) per member-step: what
+                # the wall figures would be on two cores nothing else uses.
+                "cpu_us_per_member_step": cpu
+                / (epochs * metrics["train_samples"] * N_SPLITS)
+                * 1e6,
             }
         )
     )
@@ -269,7 +276,8 @@ def main() -> None:
             f"{job['us_per_member_step']:.2f} us/member-step, "
             f"{job['member_steps_per_second']:,.0f} member-steps/s "
             f"(last progress line {job['logged_member_steps_per_second']:,.0f}), "
-            f"train {job['train_seconds']:.1f} s of {job['wall_seconds']:.1f} s"
+            f"train {job['train_seconds']:.1f} s of {job['wall_seconds']:.1f} s; "
+            f"CPU {job['cpu_us_per_member_step']:.2f} us/member-step"
         )
     baseline = run_baseline(args.steps, args.threads)
     ours = by_k[DEFAULT_MAX_MEMBERS]["us_per_member_step"]
@@ -311,7 +319,12 @@ def main() -> None:
         "default_baseline_cpu_hours": cost["default"]["baseline_cpu_hours"],
         "jobs": len(jobs),
         "job_epochs": args.job_epochs,
-        "jobs_us_per_member_step": max((j["us_per_member_step"] for j in jobs), default=None),
+        "jobs_us_per_member_step": max(
+            (round(j["us_per_member_step"], 3) for j in jobs), default=None
+        ),
+        "jobs_cpu_us_per_member_step": max(
+            (round(j["cpu_us_per_member_step"], 3) for j in jobs), default=None
+        ),
         "jobs_member_steps_per_second": min(
             (round(j["member_steps_per_second"]) for j in jobs), default=None
         ),
