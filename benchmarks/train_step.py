@@ -75,13 +75,13 @@ def time_stacked(members: int, steps: int, epochs: int) -> dict:
     orders = np.stack(
         [np.stack([rng.permutation(steps) for _ in range(members)]) for _ in range(epochs + 1)]
     )
-    xs, ys = st.epoch_layout(X, Y, train_idx, orders)
+    rows = st.epoch_rows(train_idx, orders)  # as the trainer: each step gathered as it runs
     model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
     start = time.perf_counter()
-    st.fit_epochs(model, xs[:steps], ys[:steps], steps)  # compiles
+    st.fit_rows(model, X, Y, rows[:steps], steps)  # compiles
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
-    losses = st.fit_epochs(model, xs[steps:], ys[steps:], steps, initial_epoch=1)
+    losses = st.fit_rows(model, X, Y, rows[steps:], steps, initial_epoch=1)
     seconds = time.perf_counter() - start
     assert np.all(np.isfinite(losses)) and np.all(losses[-1] < losses[0] * 1.5)
     return {

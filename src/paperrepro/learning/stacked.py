@@ -15,15 +15,18 @@ The members stay mathematically independent:
 ``tests/learning/test_trainer.py`` checks this against K separate ``model.fit(batch_size=1,
 shuffle=False)`` runs. Each step feeds one sample to every member (``batch_size`` 1): an epoch
 is laid out as ``xs (steps, K, 4)``, ``ys (steps, K, 240)`` with member k's own permutation of
-its own training fold in column k, and served to ``fit`` by :class:`EpochBlocks` one epoch per
-execution (``steps_per_execution`` = steps per epoch, ``jit_compile=True``), so one compiled
-``lax.scan`` runs a whole epoch.
+its own training fold in column k. On JAX :class:`EpochScan` runs each epoch as one compiled
+``lax.scan`` of Keras' stateless API, gathering each step's samples on the device (the rows
+of :func:`epoch_rows`); on TensorFlow (and for one member) :class:`EpochBlocks` serves the
+laid-out epoch to ``fit``, one epoch per execution (``steps_per_execution`` = steps per
+epoch, ``jit_compile=True``).
 
 Import this module only after :func:`paperrepro.learning.backend.configure`.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import keras
@@ -293,15 +296,12 @@ def extract_member(model: keras.Model, k: int, learning_rate: float = 0.001) -> 
 # --------------------------------------------------------------------------- data
 
 
-def epoch_layout(
-    X: np.ndarray, Y: np.ndarray, train_idx: np.ndarray, orders: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Lay out epochs for the stacked model.
+def epoch_rows(train_idx: np.ndarray, orders: np.ndarray) -> np.ndarray:
+    """The rows of the cycles each step feeds each member: (E * n_train, K) integers.
 
-    ``X`` (n, 4) m, ``Y`` (n, 240) rad; ``train_idx`` (K, n_train): member k's training rows;
-    ``orders`` (E, K, n_train): member k's permutation of its fold in each of E epochs.
-    Returns ``xs`` (E * n_train, K, 4) and ``ys`` (E * n_train, K, 240), float32: step
-    e * n_train + s feeds member k the row ``train_idx[k, orders[e, k, s]]``.
+    ``train_idx`` (K, n_train): member k's training rows; ``orders`` (E, K, n_train): member
+    k's permutation of its fold in each of E epochs. Step e * n_train + s feeds member k the
+    row ``train_idx[k, orders[e, k, s]]``.
     """
     epochs, members, n_train = orders.shape
     if train_idx.shape != (members, n_train):
@@ -309,7 +309,19 @@ def epoch_layout(
             f"train_idx has shape {train_idx.shape}: expected {(members, n_train)} from orders"
         )
     rows = np.take_along_axis(train_idx[None], orders, axis=2)  # (E, K, n_train)
-    rows = rows.transpose(0, 2, 1).reshape(epochs * n_train, members)
+    return rows.transpose(0, 2, 1).reshape(epochs * n_train, members)
+
+
+def epoch_layout(
+    X: np.ndarray, Y: np.ndarray, train_idx: np.ndarray, orders: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lay out epochs for the stacked model.
+
+    ``X`` (n, 4) m, ``Y`` (n, 240) rad; ``train_idx`` and ``orders`` as for
+    :func:`epoch_rows`. Returns ``xs`` (E * n_train, K, 4) and ``ys`` (E * n_train, K, 240),
+    float32: ``X`` and ``Y`` at :func:`epoch_rows`.
+    """
+    rows = epoch_rows(train_idx, orders)
     return X[rows].astype("float32"), Y[rows].astype("float32")
 
 
@@ -394,6 +406,20 @@ class _EpochLosses(keras.callbacks.Callback):
             self.on_epoch(epoch + 1, loss)
 
 
+def _check_steps(model: keras.Model, steps: int, steps_per_epoch: int) -> int:
+    epochs = steps // steps_per_epoch
+    if epochs * steps_per_epoch != steps or epochs < 1:
+        raise ValueError(
+            f"{steps} steps: expected a positive multiple of steps_per_epoch={steps_per_epoch}"
+        )
+    if model.steps_per_execution != steps_per_epoch:
+        raise ValueError(
+            f"model compiled with steps_per_execution={model.steps_per_execution}: "
+            f"expected steps_per_epoch={steps_per_epoch}"
+        )
+    return epochs
+
+
 def fit_epochs(
     model: keras.Model,
     xs: np.ndarray,
@@ -408,29 +434,50 @@ def fit_epochs(
     they run as Keras epochs ``initial_epoch + 1 .. initial_epoch + E``, batch size 1, no
     shuffling. ``on_epoch(epoch, losses)`` is called after each with the epoch number and
     the (K,) mean training losses (rad^2). Returns those losses, (E, K).
+    :func:`fit_rows` is the same without the laid-out copies.
+    """
+    _check_steps(model, len(xs), steps_per_epoch)
+    steps, members = xs.shape[:2]
+    rows = np.arange(steps * members).reshape(steps, members)
+    return fit_rows(
+        model,
+        np.reshape(xs, (steps * members, -1)),
+        np.reshape(ys, (steps * members, -1)),
+        rows,
+        steps_per_epoch,
+        initial_epoch,
+        on_epoch,
+    )
+
+
+def fit_rows(
+    model: keras.Model,
+    X: np.ndarray,
+    Y: np.ndarray,
+    rows: np.ndarray,
+    steps_per_epoch: int,
+    initial_epoch: int = 0,
+    on_epoch=None,
+) -> np.ndarray:
+    """:func:`fit_epochs` of ``xs = X[rows]``, ``ys = Y[rows]``, each step gathered as it runs.
+
+    ``X`` (n, 4) m and ``Y`` (n, 240) rad, float32; ``rows`` (E * steps_per_epoch, K) as
+    :func:`epoch_rows` returns. Returns the (E, K) losses (rad^2).
 
     On JAX the epochs of a model of two or more members run in :class:`EpochScan` (Keras'
-    stateless API in one compiled ``lax.scan`` per epoch), which gives ``fit``'s weights,
-    Adam state and losses bit for bit; a one-member model (the final model) and TensorFlow
-    run in ``model.fit``: for one member XLA rounds the first epoch's mean loss of the scan
+    stateless API in one compiled ``lax.scan`` per epoch, gathering each step's rows from
+    ``X`` and ``Y`` on the device), which gives ``fit``'s weights, Adam state and losses bit
+    for bit; a one-member model (the final model) and TensorFlow run in ``model.fit`` of
+    the laid-out epochs: for one member XLA rounds the first epoch's mean loss of the scan
     one ulp away from ``fit``'s (its weights are the same), and the final model's files
     stay as they were.
     """
-    epochs = len(xs) // steps_per_epoch
-    if epochs * steps_per_epoch != len(xs) or epochs < 1:
-        raise ValueError(
-            f"{len(xs)} steps: expected a positive multiple of steps_per_epoch={steps_per_epoch}"
-        )
-    if model.steps_per_execution != steps_per_epoch:
-        raise ValueError(
-            f"model compiled with steps_per_execution={model.steps_per_execution}: "
-            f"expected steps_per_epoch={steps_per_epoch}"
-        )
+    epochs = _check_steps(model, len(rows), steps_per_epoch)
     if keras.backend.backend() == "jax" and members_of(model) > 1:
-        return EpochScan.of(model).fit(xs, ys, steps_per_epoch, initial_epoch, on_epoch)
+        return EpochScan.of(model).fit(X, Y, rows, steps_per_epoch, initial_epoch, on_epoch)
     record = _EpochLosses(on_epoch)
     model.fit(
-        EpochBlocks(xs, ys, steps_per_epoch),
+        EpochBlocks(X[rows].astype("float32"), Y[rows].astype("float32"), steps_per_epoch),
         epochs=initial_epoch + epochs,
         initial_epoch=initial_epoch,
         steps_per_epoch=steps_per_epoch,
@@ -448,7 +495,8 @@ class EpochScan:
     forward pass by ``model.stateless_call``, the gradient of the member-summed MSE by
     ``jax.value_and_grad``, the update by ``optimizer.stateless_apply``, and each member's
     running squared error as :class:`MemberMSE` sums it (float32, before the update). No
-    loss tracker, no second metric pass, no per-epoch ``fit`` set-up; the weights and Adam's
+    loss tracker, no per-epoch ``fit`` set-up, no epochs laid out on the host: each step
+    gathers its samples from the cycles ``X``, ``Y`` on the device. The weights and Adam's
     variables stay on the device, donated from epoch to epoch, and go back into the Keras
     variables once at the end of :meth:`fit`. The arithmetic of a step is Keras' own, so
     the result equals ``fit`` bit for bit (``tests/learning/test_trainer.py``).
@@ -475,43 +523,46 @@ class EpochScan:
         # Keras' "sum_over_batch_size" of one sample: the sample's loss itself.
         return ops.sum(member_mse_sum(y, y_pred)), y_pred
 
-    def _step(self, carry, batch):
+    def _step(self, data, carry, rows):
         import jax
 
+        X, Y = data
         trainable, optimizer, total = carry
-        x, y = batch  # (1, K, 4) m and (1, K, 240) rad
+        # This step's batch of one sample per member, (1, K, 4) m and (1, K, 240) rad:
+        # gathered here, so no epoch is ever laid out on the host (45 ms an epoch).
+        x, y = X[rows][None], Y[rows][None]
         (_, y_pred), grads = jax.value_and_grad(self._loss, has_aux=True)(trainable, x, y)
         trainable, optimizer = self.model.optimizer.stateless_apply(optimizer, grads, trainable)
         total = total + ops.sum(ops.mean(ops.square(y - y_pred), axis=-1), axis=0)
         return (trainable, optimizer, total), None
 
-    def _scan(self, trainable, optimizer, x, y):
+    def _scan(self, trainable, optimizer, X, Y, rows):
         import jax
 
         total = ops.zeros((self.members,), dtype="float32")
         (trainable, optimizer, total), _ = jax.lax.scan(
-            self._step, (trainable, optimizer, total), (x, y)
+            functools.partial(self._step, (X, Y)), (trainable, optimizer, total), rows
         )
         # MemberMSE's result: the float32 sum over the epoch's steps divided by their count.
-        return trainable, optimizer, total / ops.cast(x.shape[0], "float32")
+        return trainable, optimizer, total / ops.cast(rows.shape[0], "float32")
 
-    def fit(self, xs, ys, steps_per_epoch, initial_epoch=0, on_epoch=None) -> np.ndarray:
-        """As :func:`fit_epochs` (its checks done); the (E, K) losses, rad^2."""
+    def fit(self, X, Y, rows, steps_per_epoch, initial_epoch=0, on_epoch=None) -> np.ndarray:
+        """As :func:`fit_rows` (its checks done); the (E, K) losses, rad^2."""
         import jax.numpy as jnp
 
         model = self.model
-        epochs = len(xs) // steps_per_epoch
-        # One epoch's batches of one sample, (steps, 1, K, n): every call has the same
-        # shapes, so the scan compiles once, whatever the number of epochs of a chunk.
-        xs = np.ascontiguousarray(xs, dtype="float32")[:, None]
-        ys = np.ascontiguousarray(ys, dtype="float32")[:, None]
+        epochs = len(rows) // steps_per_epoch
+        X, Y = jnp.asarray(X, "float32"), jnp.asarray(Y, "float32")
+        # One epoch's rows per call: the same shapes every time, so the scan compiles once
+        # per epoch length, whatever the number of epochs of a chunk.
+        rows = np.asarray(rows, dtype=np.int32)
         # Copies: the scan donates its state, the Keras variables keep theirs until the end.
         trainable = [jnp.array(v.value) for v in model.trainable_variables]
         optimizer = [jnp.array(v.value) for v in model.optimizer.variables]
         losses = []
         for e in range(epochs):
-            steps = slice(e * steps_per_epoch, (e + 1) * steps_per_epoch)
-            trainable, optimizer, loss = self._epoch(trainable, optimizer, xs[steps], ys[steps])
+            steps = rows[e * steps_per_epoch : (e + 1) * steps_per_epoch]
+            trainable, optimizer, loss = self._epoch(trainable, optimizer, X, Y, steps)
             losses.append(np.asarray(loss, dtype=np.float64))
             if on_epoch is not None:
                 on_epoch(initial_epoch + e + 1, losses[-1])
@@ -536,8 +587,10 @@ __all__ = [
     "adam_state",
     "compile_stacked",
     "epoch_layout",
+    "epoch_rows",
     "extract_member",
     "fit_epochs",
+    "fit_rows",
     "from_members",
     "initial_stacked",
     "member_model",

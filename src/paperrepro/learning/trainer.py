@@ -291,8 +291,10 @@ def train_group(
     epoch = start.epochs_done
     while epoch < milestone:
         count = min(chunk, milestone - epoch)
-        xs, ys = st.epoch_layout(X, Y_joint, train_idx, draw_orders(generators, count, n_train))
-        losses.append(st.fit_epochs(model, xs, ys, n_train, initial_epoch=epoch, on_epoch=on_epoch))
+        rows = st.epoch_rows(train_idx, draw_orders(generators, count, n_train))
+        losses.append(
+            st.fit_rows(model, X, Y_joint, rows, n_train, initial_epoch=epoch, on_epoch=on_epoch)
+        )
         epoch += count
     iterations, momentum, velocity = st.adam_state(model)
     return dataclasses.replace(
