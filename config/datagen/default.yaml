@@ -3,3 +3,4 @@ runs: 400                     # paper: 400
 seed: 0
 min_distance: 0.2             # m between start and goal
 max_distance: 1.25            # m; with min_distance 0.2 about 6.3 cycles a run, the paper's 2508 / 400
+runs_per_job: 10              # runs walked by one job, in one process: about 10 s of work

@@ -4,6 +4,7 @@ exp: tiny
 profile: tiny
 datagen:
   runs: 3
+  runs_per_job: 2            # two jobs: a slice of two runs and one of one
   min_distance: 0.2
   max_distance: 0.35
 train:

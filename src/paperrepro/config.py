@@ -203,6 +203,12 @@ class DatagenConfig:
     seed: Seed = Field(description="seed of the start/goal generator")
     min_distance: Number = Field(ge=0.0, le=10.0, description="smallest start-goal distance (m)")
     max_distance: Number = Field(ge=0.0, le=10.0, description="largest start-goal distance (m)")
+    runs_per_job: Integer = Field(
+        ge=1,
+        le=100000,
+        description="runs one workflow job walks in one process (saves a process start and "
+        "the imports per run; changes no run)",
+    )
 
 
 @dataclass(frozen=True, config=SCHEMA)

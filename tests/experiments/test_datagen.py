@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from paperrepro.experiments.datagen import (
     TIMING_FIELDS,
     RunRecord,
     generate_run,
+    run_chunks,
     run_start_goal,
 )
 from paperrepro.io import save_npz
@@ -54,6 +57,43 @@ def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
     assert first.status is WalkStatus.REACHED and first.run == 1
     assert first.targets.shape == (len(first.cycle), 60, 12)
     assert (first.steps == 60).all()
+
+
+def test_runs_are_sliced_in_fixed_steps_the_last_slice_shorter() -> None:
+    assert run_chunks(7, 3) == [range(0, 3), range(3, 6), range(6, 7)]
+    assert run_chunks(6, 3) == [range(0, 3), range(3, 6)]
+    assert run_chunks(2, 10) == [range(0, 2)]
+    assert run_chunks(1, 1) == [range(0, 1)]
+    # More runs leave every slice but the last as it was.
+    assert run_chunks(8, 3)[:2] == run_chunks(7, 3)[:2]
+    with pytest.raises(ValueError, match=r"runs_per_job=0: expected"):
+        run_chunks(5, 0)
+
+
+def test_a_run_walked_after_others_in_one_process_equals_one_walked_alone(tiny) -> None:
+    """A job walks a slice of runs in one process: run 2 after runs 0 and 1 there, byte for
+    byte the run 2 of a fresh process (the workflow's one-run job before slicing)."""
+    cfg, urdf, folder = tiny
+    alone = folder / "alone2.npz"
+    code = (
+        "import sys; from paperrepro.config import compose, walk_setup; "
+        "from paperrepro.experiments.datagen import generate_run; "
+        "cfg = compose(profile='tiny'); "
+        "generate_run(walk_setup(cfg), cfg.datagen, 2, sys.argv[1]).to_npz(sys.argv[2])"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(urdf), str(alone)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    setup = walk_setup(cfg)
+    for run in (0, 1):
+        generate_run(setup, cfg.datagen, run, urdf)
+    after = generate_run(setup, cfg.datagen, 2, urdf).npz_arrays()
+    fresh = RunRecord.from_npz(alone).npz_arrays()
+    assert list(after) == list(fresh)
+    for key in set(after) - set(TIMING_FIELDS):
+        assert after[key].dtype == fresh[key].dtype, key
+        assert after[key].tobytes() == fresh[key].tobytes(), key
 
 
 @pytest.fixture(scope="module")

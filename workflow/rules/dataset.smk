@@ -1,30 +1,46 @@
-# Data generation (Algorithm 1): one job per run, then the cleaning of all runs into cycles.
+# Data generation (Algorithm 1): the runs in slices of datagen.runs_per_job, one job (one
+# process) per slice, then the cleaning of all runs into cycles.
+from paperrepro.experiments.datagen import run_chunks
 from paperrepro.paper import SAMPLES_PER_ITERATION
 
+RUN_FILE = f"{OUT}/runs/{{run}}.npz"
 
-rule generate_run:
-    input:
-        urdf=rules.robot.output.urdf,
-    output:
-        run=f"{OUT}/runs/{{run}}.npz",
-    log:
-        f"{OUT}/logs/runs/{{run}}.log",
-    benchmark:
-        f"{OUT}/benchmarks/runs/{{run}}.tsv"
-    threads: 1
-    params:
-        setup=to_dict(walk_setup(CFG)),
-        # Run r does not depend on how many runs there are: changing datagen.runs adds or
-        # removes runs and reruns none of the others.
-        datagen={k: v for k, v in to_dict(CFG.datagen).items() if k != "runs"},
-        code=code_hash("generate_run.py"),
-    script:
-        "../scripts/generate_run.py"
+# A job that starts a process per run pays a second of process start and imports for about a
+# second of walking: a slice amortises that. Each run is walked in a fresh world and written
+# atomically as soon as it is done; what a run computes does not depend on the runs walked
+# before it in the process (tests/experiments/test_datagen.py). Snakemake removes a job's
+# outputs before it runs, so an interrupted slice is walked again whole.
+for chunk in run_chunks(CFG.datagen.runs, CFG.datagen.runs_per_job):
+    span = f"{chunk.start}-{chunk.stop - 1}"
+
+    rule:
+        name:
+            f"generate_runs_{chunk.start}_{chunk.stop - 1}"
+        input:
+            urdf=rules.robot.output.urdf,
+        output:
+            runs=expand(RUN_FILE, run=chunk),
+        log:
+            f"{OUT}/logs/runs/{span}.log",
+        benchmark:
+            f"{OUT}/benchmarks/runs/{span}.tsv"
+        threads: 1
+        params:
+            setup=to_dict(walk_setup(CFG)),
+            # Run r depends neither on how many runs there are nor on how they are sliced:
+            # changing datagen.runs or runs_per_job reruns no run already made (the one slice
+            # whose files change is walked again whole).
+            datagen={
+                k: v for k, v in to_dict(CFG.datagen).items() if k not in {"runs", "runs_per_job"}
+            },
+            code=code_hash("generate_runs.py"),
+        script:
+            "../scripts/generate_runs.py"
 
 
 rule clean_dataset:
     input:
-        runs=expand(rules.generate_run.output.run, run=range(CFG.datagen.runs)),
+        runs=expand(RUN_FILE, run=range(CFG.datagen.runs)),
     output:
         cycles=f"{OUT}/dataset/cycles.npz",
         summary=f"{OUT}/dataset/summary.json",
@@ -41,7 +57,7 @@ rule clean_dataset:
 
 rule fig3:
     input:
-        run=expand(rules.generate_run.output.run, run=0)[0],
+        run=expand(RUN_FILE, run=0)[0],
     output:
         figure=report(f"{OUT}/figures/fig3.png", category="Dataset", caption="../report/fig3.rst"),
     log:

@@ -60,6 +60,20 @@ def run_start_goal(
     return start_goal(datagen.seed, run, datagen.min_distance, datagen.max_distance)
 
 
+def run_chunks(runs: int, runs_per_job: int) -> list[range]:
+    """The runs ``0..runs-1`` in consecutive slices of ``runs_per_job`` (the last one shorter):
+    the runs one data-generation job walks in one process.
+
+    Slice ``c`` is ``[c * runs_per_job, (c + 1) * runs_per_job)`` whatever ``runs`` is, so more
+    or fewer runs change the last slice only.
+    """
+    if runs < 0 or runs_per_job < 1:
+        raise ValueError(
+            f"runs={runs}, runs_per_job={runs_per_job}: expected runs >= 0 and runs_per_job >= 1"
+        )
+    return [range(a, min(a + runs_per_job, runs)) for a in range(0, runs, runs_per_job)]
+
+
 def _zmp_margins(plan) -> np.ndarray:
     """Smallest planned-ZMP margin (m) to the stance polygon in each iteration of a plan."""
     per_step = len(plan.joint_targets) // ITERATIONS_PER_CYCLE
