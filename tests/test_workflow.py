@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from paperrepro.config import compose, to_dict
+from paperrepro.experiments.datagen import TIMING_FIELDS, RunRecord
 
 
 @pytest.fixture
@@ -41,6 +42,10 @@ def test_dry_run_of_the_paper_profile(snakemake, tmp_path: Path) -> None:
             "unknown key 'train.nosuch' in override 'train.nosuch=3'; 'train' accepts: ",
         ),
         (["overrides=datagen.runs=many"], "datagen.runs='many': expected an integer in [1, "),
+        (
+            ["overrides=datagen.runs_per_job=0"],
+            "datagen.runs_per_job=0: expected an integer in [1, 100000]",
+        ),
         (
             ["overrides=planner.qp.zmp_margin=0.5"],
             "planner.qp.zmp_margin=0.5: expected a number in [0, 0.2]",
@@ -252,7 +257,8 @@ def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
     # Params are compared only where no input changes: the rules downstream of a changed
     # one rerun for their updated inputs instead.
     planning = edited("planning/com_qp.py")
-    assert {"generate_run", "walk_cm_trials", "walk_heldout"} <= planning[PARAMS], planning
+    slices = {"generate_runs_0_1", "generate_runs_2_2"}  # tiny: runs_per_job 2 of 3 runs
+    assert slices | {"walk_cm_trials", "walk_heldout"} <= planning[PARAMS], planning
     rerun = set().union(*planning.values())
     assert {"train_joint", "walk_pm_trials", "tables", "report"} <= rerun, planning
     assert not rerun & {"resolved_config", "robot"}, planning
@@ -262,6 +268,37 @@ def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
     trainer = edited("learning/trainer.py")
     assert trainer[PARAMS] == {"train_joint"}, trainer
     assert dry_run_reasons(checkout_cli, moved) == {}
+
+
+def test_a_deleted_run_reruns_its_slice_and_reslicing_reruns_no_run(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    work = tmp_path / "work"
+    shutil.copytree(tiny_checkout, work, symlinks=True)
+    runs = work / "results" / "tiny" / "runs"
+    before = {path.name: RunRecord.from_npz(path).npz_arrays() for path in runs.glob("*.npz")}
+    assert sorted(before) == ["0.npz", "1.npz", "2.npz"]
+    # Another slicing of the same runs changes no run's params: only the resolved config,
+    # which records every key, is written again.
+    resliced = checkout_cli(
+        work, "-n", "all", "--config", "profile=tiny", "overrides=datagen.runs_per_job=3"
+    )
+    assert resliced.returncode == 0, resliced.stderr[-2000:]
+    assert re.search(r"^resolved_config\s+1$", resliced.stdout, re.MULTILINE), resliced.stdout
+    assert "generate_runs" not in resliced.stdout and "clean_dataset" not in resliced.stdout
+    (runs / "1.npz").unlink()
+    dry = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
+    assert dry.returncode == 0, dry.stderr[-2000:]
+    assert re.search(r"^generate_runs_0_1\s+1$", dry.stdout, re.MULTILINE), dry.stdout
+    assert "generate_runs_2_2" not in dry.stdout
+    run = checkout_cli(work, "-c2", "--config", "profile=tiny", "--", "results/tiny/runs/1.npz")
+    assert run.returncode == 0, run.stderr[-4000:]
+    for name, arrays in before.items():  # the slice walked again: the same runs, clocks aside
+        again = RunRecord.from_npz(runs / name).npz_arrays()
+        for key in set(arrays) - set(TIMING_FIELDS):
+            assert again[key].tobytes() == arrays[key].tobytes(), (name, key)
+    log = (work / "results" / "tiny" / "logs" / "runs" / "0-1.log").read_text()
+    assert "run 0: reached" in log and "run 1: reached" in log
 
 
 TIMING_KEYS = {
