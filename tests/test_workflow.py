@@ -124,9 +124,10 @@ def test_tiny_profile_makes_the_dataset_and_figure_3(tiny_results: Path) -> None
     assert x.shape == (summary["cycles_kept"], 4) and y.shape == (len(x), 240, 12)
     assert summary["runs"] == 3 and summary["runs_by_status"] == {"reached": 3}
     assert (out / "figures" / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    for r in range(3):
-        assert (out / "benchmarks" / "runs" / f"{r}.tsv").is_file()
-        assert "reached" in (out / "logs" / "runs" / f"{r}.log").read_text()
+    for span, runs in (("0-1", (0, 1)), ("2-2", (2,))):  # runs_per_job 2: two slices
+        assert (out / "benchmarks" / "runs" / f"{span}.tsv").is_file()
+        log = (out / "logs" / "runs" / f"{span}.log").read_text()
+        assert all(f"run {r}: reached" in log for r in runs), log
 
 
 def test_tiny_profile_trains_every_joint_through_both_milestones(tiny_results: Path) -> None:

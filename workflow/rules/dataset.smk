@@ -5,11 +5,12 @@ from paperrepro.paper import SAMPLES_PER_ITERATION
 
 RUN_FILE = f"{OUT}/runs/{{run}}.npz"
 
-# A job that starts a process per run pays a second of process start and imports for about a
-# second of walking: a slice amortises that. Each run is walked in a fresh world and written
-# atomically as soon as it is done; what a run computes does not depend on the runs walked
-# before it in the process (tests/experiments/test_datagen.py). Snakemake removes a job's
-# outputs before it runs, so an interrupted slice is walked again whole.
+# A process per run paid about 0.6 s of process start and imports (Snakemake's script
+# preamble, numpy, scipy, qpsolvers, Hydra) for 1-2 s of walking on a quiet machine: a slice
+# pays it once. Each run is walked in a fresh world and written atomically as soon as it is
+# done; what a run computes does not depend on the runs walked before it in the process
+# (tests/experiments/test_datagen.py). Snakemake removes a job's outputs before the job
+# starts, so an interrupted slice is walked again whole.
 for chunk in run_chunks(CFG.datagen.runs, CFG.datagen.runs_per_job):
     span = f"{chunk.start}-{chunk.stop - 1}"
 
