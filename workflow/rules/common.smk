@@ -1,12 +1,14 @@
 # Configuration: composed once at parse time from Snakemake's own --config.
 import ast
 import hashlib
+import math
 import os
 import sys
 from pathlib import Path
 
 import paperrepro
 
+from paperrepro.apps.cost import US_PER_MEMBER_STEP, expected_cycles, job_member_steps
 from paperrepro.config import (
     ConfigError,
     compose_from_snakemake,
@@ -114,6 +116,30 @@ FINAL_OUTPUTS = (
     if CFG.train.final_model
     else {}
 )
+
+
+# Resources, sized from measurement: the benchmark files (wall s, max RSS MB) of the default
+# profile's run on a 2-core machine (results/default/benchmarks; December 2026), on a quiet
+# machine and under load: every rule but training and PM walks took at most 40 s and 250 MB;
+# training jobs 1.14 GB with 4 folds per joint, and 1.66 GB with the paper's 960 folds (one
+# epoch, measured apart); a PM walk job 1.02 GB (twelve Keras models loaded). Memory is about
+# twice the measured peak; runtimes (minutes, SLURM's unit) leave room for a loaded node.
+# Each retry (--retries) gets proportionally more time.
+SMALL_MB = 1000  # every small rule: at most 250 MB measured
+
+
+def train_mem_mb(wildcards, attempt):
+    """train_joint's memory (MB): 1.14 GB measured at 4 folds, 1.66 GB at 960."""
+    folds = len(FOLDS)
+    return (2000 + 2 * folds) * attempt
+
+
+def train_runtime(wildcards, attempt):
+    """train_joint's minutes: its member-steps (apps/cost.py) at the measured rate, from the
+    paper's cycles per run, 1.5 times over, plus 10 min for compiling, evaluating and saving
+    (77 s measured with 960 folds)."""
+    steps = job_member_steps(CFG, expected_cycles(CFG), int(wildcards.epochs))
+    return (10 + math.ceil(1.5 * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
 
 
 def previous_state(wildcards):

@@ -12,6 +12,9 @@ rule generate_run:
     benchmark:
         f"{OUT}/benchmarks/runs/{{run}}.tsv"
     threads: 1
+    resources:
+        mem_mb=SMALL_MB,  # 117 MB measured
+        runtime=2,  # 1.7 s median, 39 s at most under load
     params:
         setup=to_dict(walk_setup(CFG)),
         # Run r does not depend on how many runs there are: changing datagen.runs adds or
@@ -32,6 +35,10 @@ rule clean_dataset:
         f"{OUT}/logs/clean_dataset.log",
     benchmark:
         f"{OUT}/benchmarks/clean_dataset.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,  # 243 MB for 200 runs
+        runtime=10,
     params:
         code=code_hash("clean_dataset.py"),
         robot=to_dict(CFG.robot),  # the hips, whose layout names each cycle's leg order
@@ -48,6 +55,10 @@ rule fig3:
         f"{OUT}/logs/fig3.log",
     benchmark:
         f"{OUT}/benchmarks/fig3.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         samples_per_cycle=N_LEGS * SAMPLES_PER_ITERATION,  # a step per leg

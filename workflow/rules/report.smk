@@ -19,6 +19,10 @@ rule tables:
         f"{OUT}/logs/tables.log",
     benchmark:
         f"{OUT}/benchmarks/tables.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         code=code_hash("tables.py"),
     script:
@@ -36,6 +40,10 @@ rule fig7_fig8:
         f"{OUT}/logs/fig7_fig8.log",
     benchmark:
         f"{OUT}/benchmarks/fig7_fig8.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         epochs=EPOCHS,
         dpi=CFG.report.dpi,
@@ -54,6 +62,10 @@ rule fig9:
         f"{OUT}/logs/fig9.log",
     benchmark:
         f"{OUT}/benchmarks/fig9.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         dpi=CFG.report.dpi,
@@ -72,6 +84,10 @@ rule gif:
         f"{OUT}/logs/gif.log",
     benchmark:
         f"{OUT}/benchmarks/gif.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,  # 10 s at most
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         fps=CFG.report.gif_fps,
@@ -106,6 +122,10 @@ rule report:
         f"{OUT}/logs/report.log",
     benchmark:
         f"{OUT}/benchmarks/report.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         exp=CFG.exp,
         profile=CFG.profile,

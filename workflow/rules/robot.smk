@@ -5,6 +5,10 @@ rule resolved_config:
         f"{OUT}/logs/resolved_config.log",
     benchmark:
         f"{OUT}/benchmarks/resolved_config.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=5,
     params:
         cfg=to_dict(CFG),
         code=code_hash("resolved_config.py"),
@@ -19,6 +23,10 @@ rule robot:
         f"{OUT}/logs/robot.log",
     benchmark:
         f"{OUT}/benchmarks/robot.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=5,
     params:
         robot=to_dict(CFG.robot),
         code=code_hash("robot.py"),

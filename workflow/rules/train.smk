@@ -19,6 +19,9 @@ rule train_joint:
     benchmark:
         f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}.tsv"
     threads: 1
+    resources:
+        mem_mb=train_mem_mb,
+        runtime=train_runtime,
     params:
         train=to_dict(CFG.train),
         code=code_hash("train_joint.py"),
@@ -35,6 +38,10 @@ rule fig6:
         f"{OUT}/logs/fig6.log",
     benchmark:
         f"{OUT}/benchmarks/fig6.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         epochs=EPOCHS,
         dpi=CFG.report.dpi,

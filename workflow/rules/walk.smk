@@ -11,6 +11,9 @@ rule walk_cm_trials:
     benchmark:
         f"{OUT}/benchmarks/walks/cm_trials.tsv"
     threads: 1
+    resources:
+        mem_mb=SMALL_MB,  # 117 MB
+        runtime=10 + len(TRIALS),  # 1-2 s a walk measured
     params:
         **WALK_PARAMS,
         method="cm",
@@ -37,6 +40,9 @@ rule walk_pm_trials:
     benchmark:
         f"{OUT}/benchmarks/walks/pm_epochs{{epochs}}_trials.tsv"
     threads: 1
+    resources:
+        mem_mb=2000,  # 1.02 GB measured
+        runtime=10 + len(TRIALS),
     params:
         **WALK_PARAMS,
         method="pm",
@@ -63,6 +69,9 @@ rule walk_heldout:
     benchmark:
         f"{OUT}/benchmarks/walks/heldout_{{method}}.tsv"
     threads: 1
+    resources:
+        mem_mb=2000,  # 1.02 GB measured (PM)
+        runtime=10 + len(HELDOUT),  # 40 s for 20 pairs at most
     params:
         **WALK_PARAMS,
         method=lambda wildcards: wildcards.method,

@@ -1,0 +1,58 @@
+# Snakemake on a SLURM cluster: `snakemake --workflow-profile profiles/slurm all` (add
+# `--config profile=paper` for the paper's protocol), from a login node, inside tmux or screen:
+# Snakemake stays running and submits one SLURM job per rule (or group, below). Needs the SLURM
+# executor plugin pinned in requirements.txt, and this checkout on a file system every node sees.
+# Each rule's threads, mem_mb and runtime (minutes) come from the rules (workflow/rules/common.smk
+# says where the figures come from); `paperrepro cost profile=paper` gives the training's size.
+executor: slurm
+jobs: 100                     # SLURM jobs queued or running at once; your site's limit may be lower
+latency-wait: 60              # s: a shared file system may show a node's outputs late
+retries: 1                    # a failed job is resubmitted once; training then asks for twice the time and memory
+printshellcmds: true
+# Cores of one SLURM job, at most: a group job (below) runs its jobs this many at a time, and
+# asks for the time and memory that takes. Every rule runs on one core.
+cores: 4
+
+# Job states from squeue, not sacct: sacct needs the accounting database (slurmdbd), which many
+# small clusters lack, and without it the plugin never sees a job finish. squeue forgets a job
+# MinJobAge seconds after it ends (`scontrol show config | grep MinJobAge`): keep that at least
+# 300, or set `slurm-status-command: sacct` where accounting runs.
+slurm-status-command: squeue
+# s before the first status check (the plugin's default is 40): short jobs finish sooner.
+slurm-init-seconds-before-status-checks: 2
+# Without slurm_account (below) the plugin guesses one with sacct; with no accounting database
+# it prints "sacct: invalid option" and submits without -A, which is harmless.
+
+default-resources:
+  # Edit for your site. Unset, SLURM uses the cluster's default partition.
+  # slurm_partition: "compute"
+  # slurm_account: "my_project"
+  # slurm_extra: "'--qos=normal'"   # any other sbatch option (not one the plugin sets)
+  # Rules that set none use these (every rule sets both).
+  mem_mb: 1000
+  runtime: 30                 # minutes
+
+# Per-rule changes, e.g. a longer partition for the paper's training (its longest jobs, from
+# 5000 to 7500 epochs, ask for about 32 h):
+# set-resources:
+#   train_joint:
+#     slurm_partition: "long"
+
+# Small jobs share a SLURM job: each of the 400 paper runs takes seconds, and a SLURM job costs
+# about 10 s to start. Training and walks stay one job each (hours; milestones are checkpoints).
+groups:
+  - generate_run=runs
+  - resolved_config=setup
+  - robot=setup
+  - clean_dataset=dataset
+  - fig3=dataset
+  - fig6=report
+  - tables=report
+  - fig7_fig8=report
+  - fig9=report
+  - gif=report
+  - report=report
+group-components:
+  - runs=50                   # 50 runs per SLURM job
+  - setup=2
+  - dataset=2

@@ -1,0 +1,150 @@
+"""What a profile costs: ``paperrepro cost [profile=NAME] [cycles=N] [us_per_member_step=US]
+[KEY=VALUE ...]`` (also ``python -m paperrepro.cost ...``).
+
+From the composed config alone (nothing runs): the workflow's job counts (data-generation runs,
+training jobs, walk jobs and the walks they make) and the training's member-steps, one sample
+through one fold's model (:mod:`benchmarks.train_step`): per joint, folds
+(``n_splits * n_repeats``) x training samples per fold x the last milestone's epochs, summed
+over the twelve joints. Core-hours are member-steps at ``us_per_member_step`` wall
+microseconds each, one core per training job as the training rule runs it. The training
+samples come from ``cycles`` cycles: by default the paper's 2508 cycles per 400 runs, scaled
+to ``datagen.runs`` (a real run's count is ``cycles_kept`` in
+``results/{exp}/dataset/summary.json``); trimmed to a multiple of ``n_splits`` as the trainer
+trims them, three quarters of them train each fold (``n_splits=4``).
+
+Prints a few lines of text, then as the last stdout line one JSON object with every figure.
+``--us-per-member-step US`` is accepted for ``us_per_member_step=US``. Every other argument is
+a Hydra override of the experiment's config.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+
+from pydantic import Field
+from pydantic.dataclasses import dataclass
+
+from paperrepro import paper
+from paperrepro.apps.options import help_asked, parse, refuse, usage
+from paperrepro.config import SCHEMA, Config, ConfigError, Integer, Number
+from paperrepro.learning.folds import trimmed_size
+from paperrepro.robot.model import N_JOINTS
+
+# Wall microseconds per member-step of the stacked JAX trainer on one core: 15-19 us measured
+# on this project's 2-core machine (benchmarks/train_step.py; the default profile's
+# metrics.json files record 16.2 us).
+US_PER_MEMBER_STEP = 17.0
+
+
+@dataclass(frozen=True, config=SCHEMA)
+class CostOptions:
+    """This command's own options, checked like the config (one-line errors)."""
+
+    cycles: Integer = Field(
+        default=0, ge=0, le=10**9, description="dataset cycles (0: the paper's rate per run)"
+    )
+    us_per_member_step: Number = Field(
+        default=US_PER_MEMBER_STEP, gt=0.0, le=1e6, description="wall us per member-step"
+    )
+
+
+def expected_cycles(cfg: Config) -> int:
+    """The cycles ``datagen.runs`` runs give at the paper's rate (2508 per 400 runs)."""
+    return round(cfg.datagen.runs * paper.CYCLES / paper.RUNS)
+
+
+def train_samples(cfg: Config, cycles: int) -> int:
+    """Training samples per fold from ``cycles`` cycles: the trainer's trimmed count less one
+    test part (KFold of a multiple of ``n_splits``: equal parts)."""
+    used = trimmed_size(cycles, cfg.train.n_splits)
+    return used - used // cfg.train.n_splits
+
+
+def job_member_steps(cfg: Config, cycles: int, epochs: int) -> int:
+    """Member-steps of one training job (one joint) that ends at milestone ``epochs``: from
+    the milestone before it (0 for the first)."""
+    milestones = list(cfg.train.epochs)
+    k = milestones.index(epochs)
+    previous = milestones[k - 1] if k else 0
+    folds = cfg.train.n_splits * cfg.train.n_repeats
+    return folds * train_samples(cfg, cycles) * (epochs - previous)
+
+
+def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
+    """Every figure of the command's JSON (see the module docstring)."""
+    milestones = list(cfg.train.epochs)
+    folds = cfg.train.n_splits * cfg.train.n_repeats
+    samples = train_samples(cfg, cycles)
+    member_steps = N_JOINTS * folds * samples * milestones[-1]
+    return {
+        "profile": cfg.profile,
+        "exp": cfg.exp,
+        "run_jobs": cfg.datagen.runs,
+        "cycles": cycles,
+        "training_jobs": N_JOINTS * len(milestones),
+        "joints": N_JOINTS,
+        "milestones": milestones,
+        "folds_per_joint": folds,
+        "train_samples_per_fold": samples,
+        "member_steps": member_steps,
+        "us_per_member_step": us_per_member_step,
+        "core_hours": member_steps * us_per_member_step / 3.6e9,
+        # walk.smk: the CM trials, PM's trials at each milestone, the held-out pairs per method
+        "walk_jobs": 1 + len(milestones) + 2,
+        "walks": cfg.eval.trials * (1 + len(milestones)) + 2 * cfg.eval.heldout_pairs,
+    }
+
+
+def _text(figures: dict, estimated: bool) -> str:
+    source = "at the paper's 2508 per 400 runs" if estimated else "as given"
+    return "\n".join(
+        [
+            f"profile {figures['profile']}: {figures['run_jobs']} run jobs, "
+            f"{figures['cycles']} cycles ({source})",
+            f"training: {figures['training_jobs']} jobs ({figures['joints']} joints x "
+            f"{len(figures['milestones'])} milestones), {figures['folds_per_joint']} folds x "
+            f"{figures['train_samples_per_fold']} samples x {figures['milestones'][-1]} epochs "
+            f"per joint = {figures['member_steps']:.4g} member-steps",
+            f"  = {figures['core_hours']:.4g} core-hours at "
+            f"{figures['us_per_member_step']:g} us per member-step",
+            f"walks: {figures['walk_jobs']} jobs, {figures['walks']} walks",
+        ]
+    )
+
+
+def _own_flags(argv: Sequence[str]) -> list[str]:
+    """``--us-per-member-step US`` and ``--us-per-member-step=US`` as ``us_per_member_step=US``."""
+    flag = "--us-per-member-step"
+    out, rest = [], list(argv)
+    while rest:
+        arg = rest.pop(0)
+        if arg == flag:
+            if not rest:
+                raise ConfigError(f"{flag}: expected a value (wall us per member-step)")
+            arg = f"{flag}={rest.pop(0)}"
+        if arg.startswith(f"{flag}="):
+            arg = "us_per_member_step=" + arg.removeprefix(f"{flag}=")
+        out.append(arg)
+    return out
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "paperrepro cost") -> int:
+    """``paperrepro cost``; ``prog`` names the command in its error line."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if help_asked(args):
+        print(usage(__doc__, CostOptions))
+        return 0
+    try:
+        options, cfg, _ = parse(_own_flags(args), CostOptions, lambda cfg: {})
+    except ConfigError as exc:
+        return refuse(prog, exc)
+    cycles = options.cycles or expected_cycles(cfg)
+    if trimmed_size(cycles, cfg.train.n_splits) < cfg.train.n_splits:
+        n_splits = cfg.train.n_splits
+        return refuse(prog, ConfigError(f"cycles={cycles}: expected at least {n_splits}"))
+    figures = cost(cfg, cycles, options.us_per_member_step)
+    print(_text(figures, estimated=not options.cycles))
+    print(json.dumps(figures))
+    return 0
