@@ -6,7 +6,8 @@
     3        sim          (world, the walk loop, the CM and PM policies)
     4        experiments  (Sec. 4 data generation and cleaning, Sec. 6 evaluations)
     5        report
-    6        apps         (the command lines; ``paperrepro.walk`` is its ``python -m`` alias)
+    6        apps         (the command lines; ``paperrepro.walk`` and ``paperrepro.cost`` are
+                          their ``python -m`` aliases)
 
 and no import of another of the package's parts is deferred into a function (a lazy import
 hides a cycle instead of removing it).
@@ -37,7 +38,7 @@ FLOORS = {
     "report": 5,
     "apps": 6,
 }
-ALIASES = {"walk": "apps"}  # paperrepro.walk: ``python -m paperrepro.walk``
+ALIASES = {"walk": "apps", "cost": "apps"}  # ``python -m paperrepro.walk`` and ``.cost``
 SUBPACKAGES = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())
 
 

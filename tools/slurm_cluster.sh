@@ -50,6 +50,10 @@ stop() {
   stop_pid_file slurmd "$dir/slurmd.pid"
   stop_pid_file slurmctld "$dir/slurmctld.pid"
   stop_pid_file munged "$dir/munged.pid"
+  # slurmd's link to the configuration it fetched, if it points here.
+  if [ -L /run/slurm/conf ] && [[ "$(readlink /run/slurm/conf)" == "$dir"/* ]]; then
+    rm -f /run/slurm/conf
+  fi
 }
 
 install() {

@@ -16,7 +16,7 @@ def test_no_or_an_unknown_command_is_one_line_saying_what_is_accepted(paperrepro
     run = paperrepro(*args, timeout=60)
     assert run.returncode == 2 and run.stdout == ""
     assert run.stderr.splitlines() == [
-        f"paperrepro: {got}: expected one of run, walk, campaign "
+        f"paperrepro: {got}: expected one of run, walk, campaign, cost "
         "(paperrepro COMMAND -h for its options)"
     ]
 
@@ -24,7 +24,7 @@ def test_no_or_an_unknown_command_is_one_line_saying_what_is_accepted(paperrepro
 def test_help_names_every_command(paperrepro) -> None:
     run = paperrepro("--help", timeout=60)
     assert run.returncode == 0 and run.stderr == ""
-    for command in ("run", "walk", "campaign"):
+    for command in ("run", "walk", "campaign", "cost"):
         assert f"\n    paperrepro {command} " in run.stdout
 
 

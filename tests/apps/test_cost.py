@@ -1,0 +1,76 @@
+"""``paperrepro cost`` / ``python -m paperrepro.cost``: job counts and training cost of a
+profile, checked against the figures worked out by hand."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from paperrepro.apps.cost import cost, job_member_steps
+from paperrepro.config import compose
+
+
+def _figures(stdout: str) -> dict:
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def test_tiny_profile_by_hand(python_m) -> None:
+    run = python_m("paperrepro.cost", "profile=tiny")
+    assert run.returncode == 0, run.stderr
+    figures = _figures(run.stdout)
+    # 3 runs at 2508 cycles per 400: 18.81 -> 19 cycles; trimmed to 16 (4 folds of 4), so
+    # 12 training samples per fold; 4 folds (n_repeats 1) x 12 x 4 epochs = 192 per joint.
+    assert figures["cycles"] == 19
+    assert figures["train_samples_per_fold"] == 12
+    assert figures["folds_per_joint"] == 4
+    assert figures["member_steps"] == 12 * 192 == 2304
+    assert figures["core_hours"] == pytest.approx(2304 * 17e-6 / 3600)
+    assert figures["training_jobs"] == 24  # 12 joints x milestones [2, 4]
+    assert figures["run_jobs"] == 3
+    assert figures["walk_jobs"] == 5  # CM trials, PM trials at 2 milestones, 2 held-out sets
+    assert figures["walks"] == 2 * 3 + 2 * 2  # 2 trials x (CM + 2 PM milestones), 2 pairs x 2
+    assert "2304 member-steps" in run.stdout
+
+
+def test_the_paper_profile_matches_the_readme(paperrepro) -> None:
+    run = paperrepro("cost", "profile=paper")
+    assert run.returncode == 0, run.stderr
+    figures = _figures(run.stdout)
+    # 2508 cycles, 1881 training samples per fold, 960 folds, 10000 epochs, 12 joints.
+    assert figures["member_steps"] == 12 * 960 * 1881 * 10000
+    assert figures["core_hours"] == pytest.approx(216_691_200_000 * 17e-6 / 3600)
+    assert figures["training_jobs"] == 12 * 7
+    assert figures["run_jobs"] == 400
+
+
+def test_given_cycles_and_rate(python_m) -> None:
+    # The tiny run's real dataset has 7 cycles: 4 used, 3 train each fold.
+    run = python_m("paperrepro.cost", "profile=tiny", "cycles=7", "--us-per-member-step", "34")
+    assert run.returncode == 0, run.stderr
+    figures = _figures(run.stdout)
+    assert figures["member_steps"] == 12 * 4 * 3 * 4
+    assert figures["core_hours"] == pytest.approx(576 * 34e-6 / 3600)
+    flag = python_m("paperrepro.cost", "profile=tiny", "cycles=7", "--us-per-member-step=34")
+    assert _figures(flag.stdout) == figures
+
+
+@pytest.mark.parametrize(
+    ("arg", "key"),
+    [("us_per_member_step=0", "us_per_member_step=0"), ("cycles=3", "cycles=3")],
+)
+def test_bad_input_is_one_line(python_m, arg: str, key: str) -> None:
+    run = python_m("paperrepro.cost", "profile=tiny", arg)
+    assert run.returncode == 2
+    assert run.stdout == ""
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"paperrepro.cost: {key}"), run.stderr
+
+
+def test_each_training_job_trains_from_the_milestone_before() -> None:
+    cfg = compose(profile="tiny")
+    assert job_member_steps(cfg, 19, 2) == 4 * 12 * 2
+    assert job_member_steps(cfg, 19, 4) == 4 * 12 * (4 - 2)
+    # The jobs add up to the whole training.
+    total = sum(job_member_steps(cfg, 19, e) for e in cfg.train.epochs)
+    assert 12 * total == cost(cfg, 19, 17.0)["member_steps"]

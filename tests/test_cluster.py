@@ -1,0 +1,154 @@
+"""The workflow on a real SLURM scheduler: a single-node cluster started for the test
+(tools/slurm_cluster.sh: munge, slurmctld, slurmd), the tiny profile run through the SLURM
+executor plugin with profiles/slurm from a clean copy of the repository, and its outputs
+compared with a local run of the same profile (tools/compare_results.py: clocks aside).
+
+Skipped, with the reason, where SLURM cannot be started here (not Linux, not root, no
+apt-get to install it, another SLURM already listening) or the plugin is not installed. Bounded:
+every command runs under ``timeout -k``, and the test fails rather than wait past
+:data:`BUDGET_S`.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import REPO, copy_checkout
+
+pytestmark = [pytest.mark.cluster, pytest.mark.slow]
+
+CLUSTER_SCRIPT = REPO / "tools" / "slurm_cluster.sh"
+PROFILE = REPO / "profiles" / "slurm"
+BUDGET_S = 600  # the whole test, the local run and the cluster's start included
+START_S = 240  # installing SLURM (apt-get) takes about 25 s, starting it 2 s
+
+# The tiny profile's jobs take seconds and each SLURM job costs about 10 s to start: here
+# training and the walks are grouped too, on top of the profile's groups, so the run is a
+# handful of SLURM jobs.
+TEST_GROUPS = [
+    "train_joint=train",
+    "walk_cm_trials=walks",
+    "walk_pm_trials=walks",
+    "walk_heldout=walks",
+]
+TEST_GROUP_COMPONENTS = ["train=12", "walks=5"]  # every joint; CM, PM at 2 milestones, held-out
+
+
+def _bounded(command: list[str], seconds: float, **kwargs) -> subprocess.CompletedProcess:
+    """``command`` under ``timeout -k 10``: SIGTERM, then SIGKILL (Snakemake waiting on SLURM
+    ignores SIGTERM), with Python's own timeout behind it."""
+    seconds = max(int(seconds), 1)
+    return subprocess.run(
+        ["timeout", "-k", "10", str(seconds), *command],
+        capture_output=True,
+        text=True,
+        timeout=seconds + 30,
+        **kwargs,
+    )
+
+
+def _why_not() -> str | None:
+    """Why SLURM cannot run here, or None."""
+    if not sys.platform.startswith("linux"):
+        return f"a SLURM cluster needs Linux, not {sys.platform}"
+    if importlib.util.find_spec("snakemake_executor_plugin_slurm") is None:
+        return "snakemake-executor-plugin-slurm is not installed (pip install -r requirements.txt)"
+    if shutil.which("timeout") is None:
+        return "coreutils' timeout is missing"
+    if os.geteuid() != 0:
+        return "installing and starting munge and the SLURM daemons needs root"
+    return None
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A running single-node SLURM (its directory); stopped afterwards by its PIDs."""
+    reason = _why_not()
+    if reason:
+        pytest.skip(reason)
+    directory = tmp_path_factory.mktemp("slurm")
+    start = _bounded(["bash", str(CLUSTER_SCRIPT), "start", str(directory)], START_S)
+    if start.returncode != 0:
+        lines = (start.stderr or start.stdout or "no output").strip().splitlines()
+        pytest.skip(f"SLURM could not be started here: {lines[-1]}")
+    try:
+        yield directory
+    finally:
+        # Jobs of a run that was killed would outlive it: cancel them before the daemons go.
+        env = {**os.environ, "SLURM_CONF": str(directory / "slurm.conf")}
+        _bounded(["scancel", "--full", "--partition=local"], 30, env=env)
+        stop = _bounded(["bash", str(CLUSTER_SCRIPT), "stop", str(directory)], 60)
+        assert stop.returncode == 0, stop.stderr
+
+
+def _group_args() -> list[str]:
+    """The profile's groups with :data:`TEST_GROUPS` added (the command line replaces the
+    profile's lists, so both are given)."""
+    profile = yaml.safe_load((PROFILE / "config.yaml").read_text())
+    return [
+        "--groups",
+        *profile["groups"],
+        *TEST_GROUPS,
+        "--group-components",
+        *profile["group-components"],
+        *TEST_GROUP_COMPONENTS,
+    ]
+
+
+def test_tiny_profile_on_slurm_matches_the_local_run(
+    cluster: Path, tmp_path: Path, request: pytest.FixtureRequest
+) -> None:
+    started = time.monotonic()
+    # The local run of the same profile (shared with tests/test_workflow.py).
+    local = request.getfixturevalue("tiny_checkout") / "results" / "tiny"
+    left = BUDGET_S - (time.monotonic() - started)
+    assert left > 60, f"the local run alone took {BUDGET_S - left:.0f} s of {BUDGET_S} s"
+
+    checkout = copy_checkout(tmp_path / "checkout")
+    shutil.copytree(PROFILE, checkout / "profiles" / "slurm")
+    cores = str(len(os.sched_getaffinity(0)))  # the node's CPUs: a group job's cores at most
+    env = {
+        **os.environ,
+        "SLURM_CONF": str(cluster / "slurm.conf"),
+        # The checkout's package first, as in the local run; the rest for the plugin.
+        "PYTHONPATH": os.pathsep.join(
+            p for p in (str(checkout / "src"), os.environ.get("PYTHONPATH")) if p
+        ),
+    }
+    snakemake = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or "snakemake"
+    command = [
+        snakemake,
+        "-s",
+        str(checkout / "Snakefile"),
+        "-d",
+        str(checkout),
+        "--workflow-profile",
+        str(checkout / "profiles" / "slurm"),
+        "all",
+        "--config",
+        "profile=tiny",
+        "--cores",
+        cores,
+        *_group_args(),
+    ]
+    run = _bounded(command, left - 30, cwd=checkout, env=env)
+    log = run.stdout + run.stderr
+    assert run.returncode == 0, f"exit {run.returncode} (124/137: timed out):\n{log[-4000:]}"
+    assert "submitted with SLURM jobid" in log  # the jobs went through the scheduler
+
+    slurm = checkout / "results" / "tiny"
+    compare = _bounded(
+        [sys.executable, str(REPO / "tools" / "compare_results.py"), str(local), str(slurm)],
+        120,
+    )
+    assert compare.returncode == 0, compare.stdout[-4000:] + compare.stderr[-2000:]
+    elapsed = time.monotonic() - started
+    assert elapsed < BUDGET_S, f"{elapsed:.0f} s: over the {BUDGET_S} s budget"
