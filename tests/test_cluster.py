@@ -27,19 +27,23 @@ pytestmark = [pytest.mark.cluster, pytest.mark.slow]
 
 CLUSTER_SCRIPT = REPO / "tools" / "slurm_cluster.sh"
 PROFILE = REPO / "profiles" / "slurm"
-BUDGET_S = 600  # the whole test, the local run and the cluster's start included
-START_S = 240  # installing SLURM (apt-get) takes about 25 s, starting it 2 s
+BUDGET_S = 600  # s: the cluster's start, the SLURM run and the comparison
+START_S = 180  # s: installing SLURM (apt-get) took 16-25 s, starting it 2 s
+COMPARE_S = 60
 
-# The tiny profile's jobs take seconds and each SLURM job costs about 10 s to start: here
-# training and the walks are grouped too, on top of the profile's groups, so the run is a
-# handful of SLURM jobs.
-TEST_GROUPS = [
-    "train_joint=train",
-    "walk_cm_trials=walks",
-    "walk_pm_trials=walks",
-    "walk_heldout=walks",
-]
-TEST_GROUP_COMPONENTS = ["train=12", "walks=5"]  # every joint; CM, PM at 2 milestones, held-out
+# The tiny profile's jobs take seconds and each SLURM job costs about 10 s to start: here more
+# of them share SLURM jobs than under the profile's groups alone. A group job runs its jobs one
+# after another: the set-up, three runs and the dataset in one, the twelve joints' training
+# in two, one per CPU of the node.
+TEST_GROUPS = {
+    "resolved_config": "prepare",
+    "robot": "prepare",
+    "generate_run": "prepare",
+    "clean_dataset": "prepare",
+    "fig3": "prepare",
+    "train_joint": "train",
+}
+TEST_GROUP_COMPONENTS = {"prepare": 2, "train": 6}
 
 
 def _bounded(command: list[str], seconds: float, **kwargs) -> subprocess.CompletedProcess:
@@ -70,17 +74,19 @@ def _why_not() -> str | None:
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
-    """A running single-node SLURM (its directory); stopped afterwards by its PIDs."""
+    """A running single-node SLURM: (its directory, when its start began, monotonic s);
+    stopped afterwards by its PIDs."""
     reason = _why_not()
     if reason:
         pytest.skip(reason)
+    started = time.monotonic()
     directory = tmp_path_factory.mktemp("slurm")
     start = _bounded(["bash", str(CLUSTER_SCRIPT), "start", str(directory)], START_S)
     if start.returncode != 0:
         lines = (start.stderr or start.stdout or "no output").strip().splitlines()
         pytest.skip(f"SLURM could not be started here: {lines[-1]}")
     try:
-        yield directory
+        yield directory, started
     finally:
         # Jobs of a run that was killed would outlive it: cancel them before the daemons go.
         env = {**os.environ, "SLURM_CONF": str(directory / "slurm.conf")}
@@ -90,34 +96,33 @@ def cluster(tmp_path_factory):
 
 
 def _group_args() -> list[str]:
-    """The profile's groups with :data:`TEST_GROUPS` added (the command line replaces the
-    profile's lists, so both are given)."""
+    """The profile's groups changed by :data:`TEST_GROUPS` (the command line replaces the
+    profile's lists, so all are given)."""
     profile = yaml.safe_load((PROFILE / "config.yaml").read_text())
+    groups = dict(item.split("=") for item in profile["groups"]) | TEST_GROUPS
+    components = dict(item.split("=") for item in profile["group-components"])
+    components = {k: v for k, v in components.items() if k in groups.values()}
+    components |= {k: str(v) for k, v in TEST_GROUP_COMPONENTS.items()}
     return [
         "--groups",
-        *profile["groups"],
-        *TEST_GROUPS,
+        *(f"{rule}={group}" for rule, group in groups.items()),
         "--group-components",
-        *profile["group-components"],
-        *TEST_GROUP_COMPONENTS,
+        *(f"{group}={n}" for group, n in components.items()),
     ]
 
 
 def test_tiny_profile_on_slurm_matches_the_local_run(
-    cluster: Path, tmp_path: Path, request: pytest.FixtureRequest
+    tiny_checkout: Path, cluster: tuple[Path, float], tmp_path: Path
 ) -> None:
-    started = time.monotonic()
-    # The local run of the same profile (shared with tests/test_workflow.py).
-    local = request.getfixturevalue("tiny_checkout") / "results" / "tiny"
-    left = BUDGET_S - (time.monotonic() - started)
-    assert left > 60, f"the local run alone took {BUDGET_S - left:.0f} s of {BUDGET_S} s"
+    # tiny_checkout (the local run) is session-scoped, so it is made before the cluster starts.
+    local = tiny_checkout / "results" / "tiny"
+    directory, started = cluster
 
     checkout = copy_checkout(tmp_path / "checkout")
     shutil.copytree(PROFILE, checkout / "profiles" / "slurm")
-    cores = str(len(os.sched_getaffinity(0)))  # the node's CPUs: a group job's cores at most
     env = {
         **os.environ,
-        "SLURM_CONF": str(cluster / "slurm.conf"),
+        "SLURM_CONF": str(directory / "slurm.conf"),
         # The checkout's package first, as in the local run; the rest for the plugin.
         "PYTHONPATH": os.pathsep.join(
             p for p in (str(checkout / "src"), os.environ.get("PYTHONPATH")) if p
@@ -135,11 +140,10 @@ def test_tiny_profile_on_slurm_matches_the_local_run(
         "all",
         "--config",
         "profile=tiny",
-        "--cores",
-        cores,
         *_group_args(),
     ]
-    run = _bounded(command, left - 30, cwd=checkout, env=env)
+    left = BUDGET_S - COMPARE_S - (time.monotonic() - started)
+    run = _bounded(command, left, cwd=checkout, env=env)
     log = run.stdout + run.stderr
     assert run.returncode == 0, f"exit {run.returncode} (124/137: timed out):\n{log[-4000:]}"
     assert "submitted with SLURM jobid" in log  # the jobs went through the scheduler
@@ -147,7 +151,7 @@ def test_tiny_profile_on_slurm_matches_the_local_run(
     slurm = checkout / "results" / "tiny"
     compare = _bounded(
         [sys.executable, str(REPO / "tools" / "compare_results.py"), str(local), str(slurm)],
-        120,
+        COMPARE_S,
     )
     assert compare.returncode == 0, compare.stdout[-4000:] + compare.stderr[-2000:]
     elapsed = time.monotonic() - started

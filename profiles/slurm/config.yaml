@@ -9,9 +9,10 @@ jobs: 100                     # SLURM jobs queued or running at once; your site'
 latency-wait: 60              # s: a shared file system may show a node's outputs late
 retries: 1                    # a failed job is resubmitted once; training then asks for twice the time and memory
 printshellcmds: true
-# Cores of one SLURM job, at most: a group job (below) runs its jobs this many at a time, and
-# asks for the time and memory that takes. Every rule runs on one core.
-cores: 4
+# A group job (below) runs its jobs one after another (the plugin's jobstep executor runs them
+# with --jobs 1), so it asks for one core and the sum of their runtimes. Every rule runs on
+# one core.
+cores: 1
 
 # Job states from squeue, not sacct: sacct needs the accounting database (slurmdbd), which many
 # small clusters lack, and without it the plugin never sees a job finish. squeue forgets a job
@@ -39,7 +40,7 @@ default-resources:
 #     slurm_partition: "long"
 
 # Small jobs share a SLURM job: each of the 400 paper runs takes seconds, and a SLURM job costs
-# about 10 s to start. Training and walks stay one job each (hours; milestones are checkpoints).
+# about 10 s to start (inside a group, about 5 s a job). Training and walks stay one job each (hours; milestones are checkpoints).
 groups:
   - generate_run=runs
   - resolved_config=setup
@@ -53,6 +54,6 @@ groups:
   - gif=report
   - report=report
 group-components:
-  - runs=50                   # 50 runs per SLURM job
+  - runs=25                   # 25 runs per SLURM job: 16 jobs of about 3 min for the paper
   - setup=2
   - dataset=2

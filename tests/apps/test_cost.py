@@ -30,7 +30,7 @@ def test_tiny_profile_by_hand(python_m) -> None:
     assert figures["run_jobs"] == 3
     assert figures["walk_jobs"] == 5  # CM trials, PM trials at 2 milestones, 2 held-out sets
     assert figures["walks"] == 2 * 3 + 2 * 2  # 2 trials x (CM + 2 PM milestones), 2 pairs x 2
-    assert "2304 member-steps" in run.stdout
+    assert "member-steps: 12 joints x 4 folds x 12 samples x 4 epochs = 2304\n" in run.stdout
 
 
 def test_the_paper_profile_matches_the_readme(paperrepro) -> None:

@@ -98,17 +98,18 @@ def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
 
 
 def _text(figures: dict, estimated: bool) -> str:
-    source = "at the paper's 2508 per 400 runs" if estimated else "as given"
+    source = " (the paper's 2508 per 400 runs)" if estimated else ""
     return "\n".join(
         [
             f"profile {figures['profile']}: {figures['run_jobs']} run jobs, "
-            f"{figures['cycles']} cycles ({source})",
+            f"{figures['cycles']} cycles{source}",
             f"training: {figures['training_jobs']} jobs ({figures['joints']} joints x "
-            f"{len(figures['milestones'])} milestones), {figures['folds_per_joint']} folds x "
+            f"{len(figures['milestones'])} milestones)",
+            f"  member-steps: {figures['joints']} joints x {figures['folds_per_joint']} folds x "
             f"{figures['train_samples_per_fold']} samples x {figures['milestones'][-1]} epochs "
-            f"per joint = {figures['member_steps']:.4g} member-steps",
-            f"  = {figures['core_hours']:.4g} core-hours at "
-            f"{figures['us_per_member_step']:g} us per member-step",
+            f"= {figures['member_steps']:.4g}",
+            f"  core-hours: {figures['core_hours']:.4g} at {figures['us_per_member_step']:g} us "
+            "per member-step, one core per job",
             f"walks: {figures['walk_jobs']} jobs, {figures['walks']} walks",
         ]
     )
