@@ -122,10 +122,10 @@ FINAL_OUTPUTS = (
 # profile's run on a 2-core machine (results/default/benchmarks; December 2026), on a quiet
 # machine and under load: every rule but training and PM walks took at most 40 s and 250 MB;
 # training jobs 1.14 GB with 4 folds per joint, and 1.66 GB with the paper's 960 folds (one
-# epoch, measured apart); a PM walk job 1.02 GB (twelve Keras models loaded). Memory is about
-# twice the measured peak; runtimes (minutes, SLURM's unit) leave room for a loaded node.
-# Each retry (--retries) gets proportionally more time.
-SMALL_MB = 1000  # every small rule: at most 250 MB measured
+# epoch, measured apart); a PM walk job 1.02 GB (twelve Keras models loaded). Memory is at
+# least twice the measured peak; runtimes (minutes, SLURM's unit) leave room for a loaded
+# node. A retried training job (--retries) asks for proportionally more of both.
+SMALL_MB = 1000  # the small rules' memory: at most 250 MB measured
 
 
 def train_mem_mb(wildcards, attempt):

@@ -3,7 +3,7 @@
     paperrepro run [profile=NAME] [KEY=VALUE ...] [-- SNAKEMAKE_ARGS ...]   the workflow
     paperrepro walk method=cm|pm start=[x,y] goal=[x,y] [KEY=VALUE ...]     one walk
     paperrepro campaign pairs=N seed=S [KEY=VALUE ...]                      many seeded walks
-    paperrepro cost [profile=NAME] [KEY=VALUE ...]                           jobs and core-hours
+    paperrepro cost [profile=NAME] [KEY=VALUE ...]                          jobs and core-hours
 
 Every argument is ``KEY=VALUE``: a command's own option or a Hydra override of the config, in
 the config's units (m, s, rad). ``paperrepro COMMAND -h`` lists a command's options. Progress

@@ -3,7 +3,7 @@
 
 From the composed config alone (nothing runs): the workflow's job counts (data-generation runs,
 training jobs, walk jobs and the walks they make) and the training's member-steps, one sample
-through one fold's model (:mod:`benchmarks.train_step`): per joint, folds
+through one fold's model (``benchmarks/train_step.py``): per joint, folds
 (``n_splits * n_repeats``) x training samples per fold x the last milestone's epochs, summed
 over the twelve joints. Core-hours are member-steps at ``us_per_member_step`` wall
 microseconds each, one core per training job as the training rule runs it. The training
