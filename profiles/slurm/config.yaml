@@ -1,13 +1,14 @@
 # Snakemake on a SLURM cluster: `snakemake --workflow-profile profiles/slurm all` (add
 # `--config profile=paper` for the paper's protocol), from a login node, inside tmux or screen:
-# Snakemake stays running and submits one SLURM job per rule (or group, below). Needs the SLURM
-# executor plugin pinned in requirements.txt, and this checkout on a file system every node sees.
-# Each rule's threads, mem_mb and runtime (minutes) come from the rules (workflow/rules/common.smk
-# says where the figures come from); `paperrepro cost profile=paper` gives the training's size.
+# Snakemake stays running and submits one SLURM job per rule (or group, below). Needs the
+# SLURM executor plugin pinned in requirements.txt, and this checkout on a file system every
+# node sees. Each rule's threads, mem_mb and runtime (minutes) come from the rules
+# (workflow/rules/common.smk says where the figures come from); `paperrepro cost
+# profile=paper` gives the training's size.
 executor: slurm
-jobs: 100                     # SLURM jobs queued or running at once; your site's limit may be lower
-latency-wait: 60              # s: a shared file system may show a node's outputs late
-retries: 1                    # a failed job is resubmitted once; training then asks for twice the time and memory
+jobs: 100          # SLURM jobs queued or running at once; your site's limit may be lower
+latency-wait: 60   # s: a shared file system may show a node's outputs late
+retries: 1         # a failed job is resubmitted once (training with twice the time and memory)
 printshellcmds: true
 # A group job (below) runs its jobs one after another (the plugin's jobstep executor runs them
 # with --jobs 1), so it asks for one core and the sum of their runtimes. Every rule runs on
@@ -23,24 +24,26 @@ slurm-status-command: squeue
 slurm-init-seconds-before-status-checks: 2
 # Without slurm_account (below) the plugin guesses one with sacct; with no accounting database
 # it prints "sacct: invalid option" and submits without -A, which is harmless.
+# slurm-qos: "normal"   # a QoS for every job, where your site uses them
 
 default-resources:
   # Edit for your site. Unset, SLURM uses the cluster's default partition.
   # slurm_partition: "compute"
   # slurm_account: "my_project"
-  # slurm_extra: "'--qos=normal'"   # any other sbatch option (not one the plugin sets)
+  # slurm_extra: "'--mail-type=FAIL'"   # other sbatch options (not ones the plugin sets)
   # Rules that set none use these (every rule sets both).
   mem_mb: 1000
   runtime: 30                 # minutes
 
-# Per-rule changes, e.g. a longer partition for the paper's training (its longest jobs, from
-# 5000 to 7500 epochs, ask for about 32 h):
+# Per-rule changes, e.g. a longer partition for the paper's training (its longest jobs, 2500
+# epochs each from milestone 2500 on, ask for about 32 h):
 # set-resources:
 #   train_joint:
 #     slurm_partition: "long"
 
 # Small jobs share a SLURM job: each of the 400 paper runs takes seconds, and a SLURM job costs
-# about 10 s to start (inside a group, about 5 s a job). Training and walks stay one job each (hours; milestones are checkpoints).
+# about 10 s to start (inside a group, about 5 s a job). Training and walks stay one SLURM job
+# each: hours each for the paper, and every milestone is a checkpoint.
 groups:
   - generate_run=runs
   - resolved_config=setup
@@ -54,6 +57,6 @@ groups:
   - gif=report
   - report=report
 group-components:
-  - runs=25                   # 25 runs per SLURM job: 16 jobs of about 3 min for the paper
+  - runs=25   # 25 runs a SLURM job: 16 jobs of about 3 min for the paper
   - setup=2
   - dataset=2
