@@ -26,6 +26,9 @@ for chunk in run_chunks(CFG.datagen.runs, CFG.datagen.runs_per_job):
         benchmark:
             f"{OUT}/benchmarks/runs/{span}.tsv"
         threads: 1
+        resources:
+            mem_mb=SMALL_MB,  # 117 MB measured for a run
+            runtime=10,  # a run: 1.7 s median quiet, 39 s at most under load; a slice of 10
         params:
             setup=to_dict(walk_setup(CFG)),
             # Run r depends neither on how many runs there are nor on how they are sliced:
@@ -49,6 +52,10 @@ rule clean_dataset:
         f"{OUT}/logs/clean_dataset.log",
     benchmark:
         f"{OUT}/benchmarks/clean_dataset.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,  # 243 MB for 200 runs
+        runtime=10,
     params:
         code=code_hash("clean_dataset.py"),
         robot=to_dict(CFG.robot),  # the hips, whose layout names each cycle's leg order
@@ -65,6 +72,10 @@ rule fig3:
         f"{OUT}/logs/fig3.log",
     benchmark:
         f"{OUT}/benchmarks/fig3.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
         control_rate_hz=CFG.planner.gait.control_rate_hz,
         samples_per_cycle=N_LEGS * SAMPLES_PER_ITERATION,  # a step per leg
