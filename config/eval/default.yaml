@@ -2,6 +2,7 @@
 start: [0.0, 0.0]             # m
 goal: [0.0, -0.25]            # m
 trials: 5
+scip_trials: 1                # CM trials also walked with planner.miqp.solver=scip (slow)
 stop_distance: 0.15           # m, Algorithm 1
 time_limit: 250.0             # simulated s
 fall_angle: 0.6               # rad of |roll| or |pitch|

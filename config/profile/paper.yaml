@@ -6,3 +6,5 @@ train:
   epochs: [100, 500, 1000, 2500, 5000, 7500, 10000]
   batch_size: 1
   n_repeats: 240
+eval:
+  scip_trials: 5              # every CM trial also under SCIP (Table 5, Fig. 8)

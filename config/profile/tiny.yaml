@@ -11,6 +11,7 @@ train:
   n_repeats: 1
 eval:
   trials: 2
+  scip_trials: 0
   heldout_pairs: 2
   time_limit: 20.0            # simulated s: five cycles
 report:

@@ -145,7 +145,8 @@ class GaitConfig:
     )
     # heading: the crawl's lateral sequence relative to the walking direction (four orders,
     # switching with the heading); fixed: the sequence of heading 0 (+x) for every heading.
-    leg_order: Literal["heading", "fixed"] = Field(description="swing order of the legs")
+    # miqp: the footstep MIQP chooses among the crawl's four lateral sequences, per cycle.
+    leg_order: Literal["heading", "fixed", "miqp"] = Field(description="swing order of the legs")
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -169,6 +170,19 @@ class MiqpConfig:
         description="four-leg shift samples per leg step"
     )
     progress_weight: Number = Field(ge=0.0, le=1e6, description="weight of the distance left")
+    # per_step: each leg step chooses its own lift-off (support switch) among shift_samples;
+    # shared: one shift for the whole cycle (the formulation whose choice never varied).
+    switch_timing: Literal["per_step", "shared"] = Field(
+        description="support-switch timing chosen per leg step or once per cycle"
+    )
+    # The swing feet's squared acceleration joins the COM's in the objective (the paper's "sum
+    # of the second derivative of the robot's states"), times this weight; 0 leaves the COM.
+    # None: the leg's share of the robot's mass (a mass-weighted sum of the states' costs).
+    swing_weight: Number | None = Field(
+        ge=0.0, le=1e6, description="weight of the swing feet's cost"
+    )
+    # enumerate: exact enumeration with bounds (ours); scip: the same MIQP by SCIP.
+    solver: Literal["enumerate", "scip"] = Field(description="MIQP solver")
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -260,6 +274,9 @@ class EvalConfig(WalkLimits):
     """Walking evaluations of the planner (CM) and the learned policy (PM)."""
 
     trials: Integer = Field(ge=1, le=1000, description="walks per method and epoch milestone")
+    # CM trials 1..scip_trials again with planner.miqp.solver=scip (0: none), for CM's T under
+    # a general MIQP solver beside the enumeration's.
+    scip_trials: Integer = Field(ge=0, le=1000, description="CM trials also planned by SCIP")
     seed: Seed = Field(description="seed of the trial perturbations")
     jitter_xy: Number = Field(ge=0.0, le=0.1, description="sd of the start's offset (m)")
     jitter_joints: Number = Field(ge=0.0, le=0.2, description="sd of the joints' offsets (rad)")
@@ -349,9 +366,13 @@ class EvalSetup:
         return self
 
 
-def eval_setup(cfg: Config) -> EvalSetup:
-    """The evaluation part of ``cfg``."""
-    return EvalSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval, cfg.datagen)
+def eval_setup(cfg: Config, miqp_solver: str | None = None) -> EvalSetup:
+    """The evaluation part of ``cfg``, its planner's MIQP solver replaced if given."""
+    planner = cfg.planner
+    if miqp_solver is not None:
+        miqp = dataclasses.replace(planner.miqp, solver=miqp_solver)
+        planner = dataclasses.replace(planner, miqp=miqp)
+    return EvalSetup(cfg.robot, planner, cfg.sim, cfg.eval, cfg.datagen)
 
 
 def nearest_milestone(milestones: Sequence[int], epochs: int) -> int:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from paperrepro.config import compose, walk_setup
-from paperrepro.experiments.cycles import assignment_label, clean, leg_orders
+from paperrepro.experiments.cycles import clean
 from paperrepro.experiments.datagen import (
     ITERATION_FIELDS,
     TIMING_FIELDS,
@@ -19,8 +19,7 @@ from paperrepro.experiments.datagen import (
 )
 from paperrepro.io import save_npz
 from paperrepro.learning.dataset import Dataset, DatasetError, save_dataset
-from paperrepro.planning.gait import crawl_order
-from paperrepro.robot.model import RobotModel
+from paperrepro.planning.cycle_miqp import assignment_label
 from paperrepro.robot.urdf import write_urdf
 from paperrepro.sim.walker import WalkStatus
 
@@ -57,11 +56,6 @@ def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
 
 
 @pytest.fixture(scope="module")
-def hips(tiny) -> np.ndarray:
-    return RobotModel.from_config(tiny[0].robot).hips[:, :2]
-
-
-@pytest.fixture(scope="module")
 def run0(tiny) -> RunRecord:
     cfg, urdf, _ = tiny
     return generate_run(walk_setup(cfg), cfg.datagen, 0, urdf)
@@ -80,10 +74,11 @@ def test_run_record_reads_back_what_it_wrote(run0, tmp_path) -> None:
 def test_a_foreign_or_incomplete_run_file_is_one_line(run0, tmp_path) -> None:
     arrays = run0.npz_arrays()
     cases = {
-        "format=2: expected 1": {**arrays, "format": np.array(2)},
-        "format='1': expected 1": {**arrays, "format": np.array("1")},
+        "format=1: expected 2": {**arrays, "format": np.array(1)},
+        "format='2': expected 2": {**arrays, "format": np.array("2")},
         "run file lacks ['cost']": {k: v for k, v in arrays.items() if k != "cost"},
         "steps has shape (3,): expected": {**arrays, "steps": arrays["steps"][:3]},
+        "order has shape (12,): expected": {**arrays, "order": arrays["order"][:, 0]},
         "status='lost': expected one of": {**arrays, "status": np.array("lost")},
     }
     for expected, bad in cases.items():
@@ -95,23 +90,23 @@ def test_a_foreign_or_incomplete_run_file_is_one_line(run0, tmp_path) -> None:
         assert message.startswith(f"{path}: ") and expected in message and "\n" not in message
 
 
-def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, hips, tmp_path) -> None:
+def test_cleaning_refuses_a_copied_or_repeated_run_file(run0, tmp_path) -> None:
     runs = tmp_path / "runs"
     run0.to_npz(runs / "0.npz")
     dataclasses.replace(run0, run=1).to_npz(runs / "1.npz")
     shutil.copy(runs / "0.npz", runs / "2.npz")  # run 2 lost, run 0 copied in its place
     with pytest.raises(DatasetError, match=r"2.npz: run=0: expected run 2 as its file name says"):
-        clean([runs / "0.npz", runs / "1.npz", runs / "2.npz"], hips)
+        clean([runs / "0.npz", runs / "1.npz", runs / "2.npz"])
     copy = tmp_path / "copy"
     copy.mkdir()
     shutil.copy(runs / "1.npz", copy / "1.npz")
     with pytest.raises(DatasetError, match=r"copy/1.npz: run=1: already given as .*runs/1.npz"):
-        clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"], hips)
-    _, summary = clean([runs / "0.npz", runs / "1.npz"], hips)
+        clean([runs / "0.npz", runs / "1.npz", copy / "1.npz"])
+    _, summary = clean([runs / "0.npz", runs / "1.npz"])
     assert summary["runs"] == 2 and summary["runs_by_status"] == {"reached": 2}
 
 
-def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, hips, tmp_path) -> None:
+def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None:
     record = run0
     complete = tmp_path / "0.npz"
     record.to_npz(complete)
@@ -126,7 +121,7 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, hips, tmp_path) -
     dataclasses.replace(record, run=1, **cut).to_npz(partial)
     fallen = tmp_path / "2.npz"
     dataclasses.replace(record, run=2, status=WalkStatus.FELL, reason="roll").to_npz(fallen)
-    dataset, summary = clean([complete, partial, fallen], hips)
+    dataset, summary = clean([complete, partial, fallen])
     x, y = dataset.X, dataset.Y
     cycles = len(np.unique(record.cycle))
     assert summary["cycles_kept"] == len(x) == cycles + cycles - 1
@@ -144,11 +139,15 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, hips, tmp_path) -
         row = np.flatnonzero((dataset.run == r) & (dataset.cycle == c))[0]
         rows = np.flatnonzero(record.cycle == c)
         np.testing.assert_array_equal(dataset.Y[row], record.targets[rows].reshape(240, 12))
-    # Each kept cycle's assignment, as the run recorded it.
-    stride, shift = record.stride[0], record.shift[0]
+    # Each kept cycle's assignment, as the run recorded it: its order, stride and the shift
+    # of each of its four iterations.
+    rows = np.flatnonzero(record.cycle == 0)
+    first = assignment_label(record.order[0], record.stride[0], record.shift[rows])
     assert sum(summary["assignments"].values()) == len(x)
-    assert assignment_label(stride, shift) in summary["assignments"]
-    assert assignment_label(0.1, np.int64(25)) == "stride 0.100 m, shift 25"
+    assert first in summary["assignments"]
+    label = assignment_label(np.array([0, 1, 3, 2]), 0.1, np.array([25, 15, 20, 25]))
+    assert label == "legs 1-2-4-3, stride 0.100 m, shifts 25-15-20-25"
+    assert np.all(record.order == record.order[rows[0]], where=(record.cycle == 0)[:, None])
     orders = summary["cycles_by_leg_order"]
     assert sum(orders.values()) == len(x) and set(orders) == set(
         summary["floor_by_leg_order_rmse_rad"]
@@ -161,7 +160,7 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, hips, tmp_path) -
         assert back.dtype == array.dtype and back.tobytes() == array.tobytes(), key
 
 
-def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, hips, tmp_path) -> None:
+def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, tmp_path) -> None:
     good = tmp_path / "0.npz"
     run0.to_npz(good)
     truncated = tmp_path / "1.npz"
@@ -170,22 +169,8 @@ def test_corrupt_or_truncated_run_file_is_one_line_naming_it(run0, hips, tmp_pat
     garbage.write_text("not a zip file")
     for bad in (truncated, garbage, tmp_path / "missing.npz"):
         with pytest.raises(DatasetError) as info:
-            clean([good, bad], hips)
+            clean([good, bad])
         message = str(info.value)
         assert message.startswith(str(bad)) and "\n" not in message
     with pytest.raises(DatasetError, match="no such dataset file"):
         Dataset.from_npz(tmp_path / "cycles.npz")
-
-
-def test_leg_orders_follow_the_heading_of_g_minus_s(hips) -> None:
-    start = np.array([0.3, -0.2])
-    headings = np.radians([0.0, 90.0, 180.0, 270.0])
-    goals = start + 0.5 * np.column_stack([np.cos(headings), np.sin(headings)])
-    x = np.column_stack([np.tile(start, (4, 1)), goals])
-    labels = leg_orders(x, hips)
-    assert len(set(labels)) == 4  # a square-ish stance: one order per quadrant of headings
-    for label, goal in zip(labels, goals, strict=True):
-        order = crawl_order(goal - start, hips)
-        assert label == "legs " + "-".join(str(leg + 1) for leg in order)
-    with pytest.raises(ValueError, match=r"hips_xy has shape \(4, 3\): expected \(4, 2\)"):
-        leg_orders(x, np.zeros((4, 3)))

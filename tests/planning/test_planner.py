@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from paperrepro.config import Config, ConfigError, compose
-from paperrepro.planning import com_checks, com_qp
+from paperrepro.planning import com_checks, com_qp, gait
 from paperrepro.planning.com_solve import solve_com
+from paperrepro.planning.cycle_miqp import swing_effort
 from paperrepro.planning.planner import CrawlPlanner, PlanningError
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import support_polygon
@@ -44,12 +45,12 @@ def test_cycle_plan_reproduces_feet_com_and_footholds(planner: CrawlPlanner) -> 
     )
     com = K.centre_of_mass(planner.model, plan.joint_targets, pose)
     np.testing.assert_allclose(com[:, :2], plan.com[:, :2], atol=1e-5)
-    # One swing per leg, lasting what the chosen shift phase leaves of the 60-sample step; the
+    # One swing per leg, lasting what its step's shift leaves of the 60-sample step; the
     # last leg's swing also leaves the closing shift.
-    swing = 60 - plan.candidate.shift
     closing = planner.cfg.gait.closing_samples
     swings = (~plan.stance).sum(axis=0)[list(plan.order)].tolist()
-    assert swings == [swing] * 3 + [swing - closing]
+    expected = [60 - s for s in plan.candidate.shifts]
+    assert swings == [*expected[:3], expected[3] - closing]
     assert plan.stance[-closing:].all()
     assert (plan.stance.sum(axis=1) >= 3).all()
     # Every foot ends on its foothold: nominal around the new stance centre.
@@ -65,14 +66,22 @@ def test_planned_zmp_holds_between_samples(cycle_end: str) -> None:
     plan = planner.plan_cycle(*at_rest(planner), np.array([0.7, 0.4]))
     sol = plan.com_solution
     assert sol.continuity_residual <= 1e-8
-    feet = plan.feet[0].copy()
-    halfplanes = []
-    for leg in plan.order:  # rebuild each segment's polygon from the plan itself
-        halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
-        halfplanes.append(support_polygon(np.delete(feet, leg, axis=0)[:, :2]).halfplanes)
+    # Rebuild each segment's polygon from the plan itself: before its step's lift-off the
+    # four feet, after it the three others, and the four new feet in the closing shift.
+    before, feet = [], plan.feet[0].copy()
+    for leg in plan.order:
+        before.append(feet.copy())
         feet[leg] = plan.feet[-1, leg]
-    if cycle_end == "canonical":
-        halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
+    halfplanes = []
+    for seg in planner.segments:
+        if seg.closing:
+            halfplanes.append(support_polygon(feet[:, :2]).halfplanes)
+            continue
+        now, leg = before[seg.step], plan.order[seg.step]
+        if seg.four_legged(plan.candidate.shifts[seg.step]):
+            halfplanes.append(support_polygon(now[:, :2]).halfplanes)
+        else:
+            halfplanes.append(support_polygon(np.delete(now, leg, axis=0)[:, :2]).halfplanes)
     assert len(halfplanes) == sol.coeffs.shape[0]
     dense = 10 * planner.cfg.qp.zmp_samples_per_segment
     margin = planner.cfg.qp.zmp_margin
@@ -87,9 +96,22 @@ def test_pruned_miqp_equals_brute_force(planner: CrawlPlanner, goal) -> None:
     slow = planner.plan_cycle(*state, np.array(goal), prune=False)
     assert fast.candidate == slow.candidate
     assert fast.certificate.best_objective == pytest.approx(slow.certificate.best_objective)
-    assert slow.certificate.solved + slow.certificate.infeasible == 9
+    problem = planner.cycle_miqp(*miqp_inputs(planner, state, goal))
+    assignments = len(problem.assignments())
+    assert assignments == 4 * 3 * 3  # leg orders x strides x shared timings
+    assert slow.certificate.solved + slow.certificate.infeasible == assignments
     assert fast.certificate.solved <= slow.certificate.solved
+    assert fast.qp_count < slow.qp_count
     np.testing.assert_array_equal(fast.joint_targets, slow.joint_targets)
+
+
+def miqp_inputs(planner: CrawlPlanner, state, goal):
+    """What :meth:`CrawlPlanner.cycle_miqp` takes, from a state as :func:`at_rest` gives."""
+    pose, joints, vel, feet = state
+    com = K.centre_of_mass(planner.model, joints, pose)
+    start = np.column_stack([com[:2], vel[:2], np.zeros(2)])
+    centre = planner.stance_centre(feet)
+    return start, np.array(feet, dtype=float), centre, np.asarray(goal) - centre
 
 
 def continue_from(plan):
@@ -117,12 +139,17 @@ def test_a_canonical_cycle_after_a_cycle_plans_as_from_the_nominal_stance(goal) 
     stance centre; under the free end it does not (the base rests in the last triangle)."""
     differences = {}
     for cycle_end in ("canonical", "free"):
-        planner = planner_for(compose([f"planner.gait.cycle_end={cycle_end}"]))
+        # The free end rests the base off centre, where the MIQP's cheapest order can leave a
+        # foot out of reach (IK limits are not in the MIQP): the free planner keeps its order.
+        order = "miqp" if cycle_end == "canonical" else "heading"
+        over = [f"planner.gait.cycle_end={cycle_end}", f"planner.gait.leg_order={order}"]
+        planner = planner_for(compose(over))
         first = planner.plan_cycle(*at_rest(planner), np.array(goal))
         second = planner.plan_cycle(*continue_from(first), np.array(goal))
         centre = planner.stance_centre(first.feet[-1])
         fresh = planner.plan_cycle(*at_rest(planner, centre), np.array(goal))
-        assert second.candidate == fresh.candidate
+        if cycle_end == "canonical":  # under free the start differs, and so may the choice
+            assert second.candidate == fresh.candidate
         differences[cycle_end] = np.abs(second.joint_targets - fresh.joint_targets).max()
     assert differences["canonical"] < 1e-3
     assert differences["free"] > 0.05
@@ -152,11 +179,9 @@ def test_the_planner_solves_each_candidate_with_the_function_it_is_given(planner
     np.testing.assert_array_equal(
         plan.joint_targets, planner.plan_cycle(*state, goal).joint_targets
     )
-    assert len(problems) == plan.certificate.solved + plan.certificate.infeasible
-    assert {qp.structure.durations[0] for qp in problems} <= {
-        s.durations[0] for s in planner.structures.values()
-    }
-    assert problems[0].labels[0].startswith("iteration 1 shift (leg ")
+    assert len(problems) == plan.qp_count
+    assert all(qp.structure is planner.structure for qp in problems)  # one knot grid
+    assert problems[0].labels[0] == "iteration 1 samples 0-15"
     # A solve function that demands a margin no polygon leaves: no cycle, and the reason is
     # the diagnosis of the real solve.
     strict = planner_for(compose(), solve=lambda qp: solve_com(replace(qp, margin=0.2)))
@@ -170,7 +195,7 @@ def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
         tight.plan_cycle(*at_rest(tight), np.array([0.0, -0.5]))
     message = str(info.value)
     assert "\n" not in message
-    assert "all 9 discrete assignments are infeasible" in message
+    assert "all 36 discrete assignments are infeasible" in message
     assert "iteration 1" in message and "ZMP support polygon" in message
 
 
@@ -188,3 +213,47 @@ def test_a_fixed_leg_order_swings_the_same_legs_at_every_heading() -> None:
         orders.add(fixed.plan_cycle(*at_rest(fixed), goal).order)
         heading_orders.add(by_heading.plan_cycle(*at_rest(by_heading), goal).order)
     assert orders == {fixed.fixed_order} and len(heading_orders) == 4
+
+
+def test_the_miqp_chooses_the_leg_order_by_cost() -> None:
+    """Under leg_order=miqp the order varies with the heading, and each chosen order costs
+    no more than the fixed order's plan (the fixed order is one of the MIQP's candidates)."""
+    chooser = planner_for(compose())
+    fixed = planner_for(compose(["planner.gait.leg_order=fixed"]))
+    orders = set()
+    for angle in np.radians(np.arange(0.0, 360.0, 45.0)):
+        goal = 0.5 * np.array([np.cos(angle), np.sin(angle)])
+        plan = chooser.plan_cycle(*at_rest(chooser), goal)
+        alone = fixed.plan_cycle(*at_rest(fixed), goal)
+        assert plan.certificate.best_objective <= alone.certificate.best_objective + 1e-9
+        orders.add(plan.order)
+    assert len(orders) == 4 and chooser.fixed_order in orders
+
+
+def test_per_step_timing_lets_each_step_lift_off_on_its_own() -> None:
+    """Each step's lift-off is its own choice: the optimum is no worse than the best shared
+    timing's, and the swings last what each step's shift leaves."""
+    over = ["planner.gait.leg_order=fixed", "planner.miqp.stride_fractions=[1.0]"]
+    per_step = planner_for(compose([*over, "planner.miqp.switch_timing=per_step"]))
+    shared = planner_for(compose(over))
+    goal = np.array([0.3, -0.4])
+    a = per_step.plan_cycle(*at_rest(per_step), goal)
+    b = shared.plan_cycle(*at_rest(shared), goal)
+    assert len(set(b.candidate.shifts)) == 1
+    assert a.certificate.best_objective <= b.certificate.best_objective + 1e-9
+    assert a.certificate.candidates == 3**4 and b.certificate.candidates == 3
+    swings = (~a.stance).sum(axis=0)[list(a.order)]
+    assert swings[0] == 60 - a.candidate.shifts[0]
+
+
+def test_the_swing_cost_is_the_sampled_paths_squared_acceleration() -> None:
+    """SWING_A, SWING_B: the closed form against finite differences of the swing path."""
+    samples, seconds, height = 20000, 0.6, 0.04
+    lift, land = np.array([0.0, 0.0, 0.0]), np.array([0.06, 0.08, 0.0])
+    path = gait.swing_trajectory(lift, land, samples, height)
+    path = np.vstack([lift, path])
+    dt = seconds / samples
+    acc = np.diff(path, n=2, axis=0) / dt**2
+    numeric = float(np.sum(acc**2) * dt)
+    closed = float(swing_effort(np.hypot(0.06, 0.08), height, seconds))
+    assert numeric == pytest.approx(closed, rel=1e-3)

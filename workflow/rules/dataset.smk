@@ -34,7 +34,6 @@ rule clean_dataset:
         f"{OUT}/benchmarks/clean_dataset.tsv"
     params:
         code=code_hash("clean_dataset.py"),
-        robot=to_dict(CFG.robot),  # the hips, whose layout names each cycle's leg order
     script:
         "../scripts/clean_dataset.py"
 

@@ -5,6 +5,7 @@
 rule tables:
     input:
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=pm_trials(PM_EPOCHS),
     output:
         table5=report(
@@ -28,6 +29,7 @@ rule tables:
 rule fig7_fig8:
     input:
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=all_pm_trials(),
     output:
         fig7=report(f"{OUT}/figures/fig7.png", category="Walking", caption="../report/fig7.rst"),

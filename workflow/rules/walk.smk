@@ -21,6 +21,26 @@ rule walk_cm_trials:
         "../scripts/walks.py"
 
 
+rule walk_cm_scip_trials:
+    input:
+        urdf=rules.robot.output.urdf,
+    output:
+        walks=expand(f"{OUT}/walks/cm_scip/trial{{trial}}.npz", trial=SCIP_TRIALS),
+    log:
+        f"{OUT}/logs/walks/cm_scip_trials.log",
+    benchmark:
+        f"{OUT}/benchmarks/walks/cm_scip_trials.tsv"
+    threads: 1
+    params:
+        **SCIP_WALK_PARAMS,
+        method="cm",
+        walk_set="trials",
+        epochs=None,
+        code=code_hash("walks.py"),
+    script:
+        "../scripts/walks.py"
+
+
 rule walk_pm_trials:
     input:
         urdf=rules.robot.output.urdf,

@@ -9,12 +9,9 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-from paperrepro.config import RobotConfig, build  # noqa: E402
 from paperrepro.experiments.cycles import clean  # noqa: E402
 from paperrepro.learning.dataset import save_dataset  # noqa: E402
-from paperrepro.robot.model import RobotModel  # noqa: E402
 
-hips_xy = RobotModel.from_config(build(RobotConfig, snakemake.params.robot, "robot")).hips[:, :2]
-dataset, summary = clean(snakemake.input.runs, hips_xy)
+dataset, summary = clean(snakemake.input.runs)
 save_dataset(dataset, summary, snakemake.output.cycles, snakemake.output.summary)
 print(json.dumps(summary), file=sys.stderr)

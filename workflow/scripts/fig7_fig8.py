@@ -34,4 +34,5 @@ fig8_time_vs_epochs(
     summary_values(cm, "T_paced_s"),
     snakemake.output.fig8,
     p.dpi,
+    cm_scip_paced_s=summary_values(load_summaries(snakemake.input.cm_scip), "T_paced_s"),
 )

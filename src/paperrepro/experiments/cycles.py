@@ -23,42 +23,24 @@ from paperrepro import paper
 from paperrepro.experiments.datagen import RunRecord
 from paperrepro.experiments.floor import learnability_floor
 from paperrepro.learning.dataset import FIELDS, Dataset, DatasetError
-from paperrepro.planning import gait
+from paperrepro.planning.cycle_miqp import assignment_label
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE
-from paperrepro.robot.model import N_JOINTS, N_LEGS
+from paperrepro.robot.model import N_JOINTS
 from paperrepro.sim.walker import WalkStatus
 
 PAPER_RUNS, PAPER_CYCLES = paper.RUNS, paper.CYCLES
 KEPT_STATUSES = (WalkStatus.REACHED, WalkStatus.TIME_LIMIT)
 
 
-def assignment_label(stride_m: float, shift: int) -> str:
-    """The MIQP's discrete choice for one cycle, as the planner names it: its stride (m of
-    stance-centre travel) and its four-leg shift (samples per leg step)."""
-    return f"stride {stride_m:.3f} m, shift {int(shift)}"
-
-
-def leg_orders(x: np.ndarray, hips_xy: np.ndarray) -> np.ndarray:
-    """The leg order (1-based, e.g. ``"legs 1-2-4-3"``) that the direction G - S of each row of
-    X ``(n, 4)`` (m) gives with hips ``(4, 2)`` (m): the order a model on (S, G) can infer.
-
-    The planner takes its order from the stance centre's direction to G, which differs from
-    G - S by the base's offset; the floor per order shows what the switching costs.
-    """
-    x, hips = np.asarray(x, dtype=float).reshape(-1, 4), np.asarray(hips_xy, dtype=float)
-    if hips.shape != (N_LEGS, 2):
-        raise ValueError(f"hips_xy has shape {hips.shape}: expected ({N_LEGS}, 2), m")
-    orders = [gait.crawl_order(d, hips) for d in x[:, 2:] - x[:, :2]]
-    return np.array(["legs " + "-".join(str(leg + 1) for leg in o) for o in orders], dtype=str)
-
-
 @dataclass(frozen=True)
 class RunCycles:
     """The complete cycles of one run: ``dataset`` (with provenance), each kept cycle's MIQP
-    ``assignments`` (labels, in order) and the ``drops`` (reason -> cycles)."""
+    ``assignments`` and leg ``orders`` (labels, in order) and the ``drops`` (reason ->
+    cycles)."""
 
     dataset: Dataset
     assignments: tuple[str, ...]
+    orders: tuple[str, ...]
     drops: Counter
 
 
@@ -68,7 +50,7 @@ def cycles_of(record: RunRecord) -> RunCycles:
     drops: Counter = Counter()
     status = record.status
     per_step = record.targets.shape[1]
-    xs, ys, numbers, labels = [], [], [], []
+    xs, ys, numbers, labels, orders = [], [], [], [], []
     for c in np.unique(record.cycle):
         rows = np.flatnonzero(record.cycle == c)
         steps = int(record.steps[rows].sum())
@@ -83,8 +65,10 @@ def cycles_of(record: RunRecord) -> RunCycles:
             xs.append(np.r_[record.S[first, :2], record.G[first]])
             ys.append(record.targets[rows].reshape(-1, N_JOINTS))
             numbers.append(int(c))
-            # One plan per cycle: its four iterations share the candidate.
-            labels.append(assignment_label(record.stride[first], record.shift[first]))
+            # One plan per cycle: its four iterations share the order and the stride.
+            label = assignment_label(record.order[first], record.stride[first], record.shift[rows])
+            labels.append(label)
+            orders.append("legs " + "-".join(str(int(leg) + 1) for leg in record.order[first]))
     samples = ITERATIONS_PER_CYCLE * per_step
     cycle = np.array(numbers, dtype=np.int64)
     dataset = Dataset(
@@ -94,7 +78,7 @@ def cycles_of(record: RunRecord) -> RunCycles:
         cycle=cycle,
         first=cycle == 0,
     )
-    return RunCycles(dataset, tuple(labels), drops)
+    return RunCycles(dataset, tuple(labels), tuple(orders), drops)
 
 
 def load_runs(paths: Sequence[str | os.PathLike[str]]) -> list[RunRecord]:
@@ -121,15 +105,16 @@ def _concatenate(parts: Sequence[Dataset]) -> Dataset:
     return Dataset(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in FIELDS})
 
 
-def clean(paths: Sequence[str | os.PathLike[str]], hips_xy: np.ndarray) -> tuple[Dataset, dict]:
+def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     """Gather every run into one :class:`Dataset`, with the summary: the counts, the
     learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
-    first and later cycles, and per :func:`leg_orders` with hips ``hips_xy (4, 2)``, m) and
-    the MIQP's chosen assignments (label -> cycles, most frequent first)."""
+    first and later cycles, and per leg order the MIQP chose) and the MIQP's chosen
+    assignments (label -> cycles, most frequent first)."""
     parts: list[Dataset] = []
     statuses: Counter = Counter()
     drops: Counter = Counter()
     assignments: Counter = Counter()
+    orders: list[str] = []
     iterations = 0
     for record in load_runs(paths):
         statuses[record.status.value] += 1
@@ -137,6 +122,7 @@ def clean(paths: Sequence[str | os.PathLike[str]], hips_xy: np.ndarray) -> tuple
         kept = cycles_of(record)
         parts.append(kept.dataset)
         assignments.update(kept.assignments)
+        orders.extend(kept.orders)
         drops.update(kept.drops)
     if not parts:
         raise DatasetError("no run files given: expected runs/{run}.npz for every run")
@@ -144,8 +130,7 @@ def clean(paths: Sequence[str | os.PathLike[str]], hips_xy: np.ndarray) -> tuple
     x, y = dataset.X, dataset.Y
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise DatasetError("the gathered dataset has non-finite values")
-    orders = leg_orders(x, hips_xy)
-    floor = learnability_floor(x, y, dataset.run, dataset.first, orders)
+    floor = learnability_floor(x, y, dataset.run, dataset.first, np.array(orders, dtype=str))
     summary = {
         "runs": len(paths),
         "runs_by_status": dict(sorted(statuses.items())),
@@ -161,7 +146,7 @@ def clean(paths: Sequence[str | os.PathLike[str]], hips_xy: np.ndarray) -> tuple
         "floor_mean_trajectory_rmse_rad": floor.mean_rmse_rad,
         "floor_neighbours": floor.neighbours,
         "floor_by_leg_order_rmse_rad": floor.by_group,
-        "cycles_by_leg_order": dict(sorted(Counter(orders.tolist()).items())),
+        "cycles_by_leg_order": dict(sorted(Counter(orders).items())),
         "assignments": dict(sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))),
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
     }

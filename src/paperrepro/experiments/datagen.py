@@ -30,7 +30,7 @@ from paperrepro.sim.policies import PlannerPolicy
 from paperrepro.sim.walker import WalkResult, WalkStatus, walk
 from paperrepro.sim.world import World
 
-RUN_FORMAT = 1  # bump when RunRecord's fields change
+RUN_FORMAT = 2  # bump when RunRecord's fields change
 TIMING_FIELDS = ("plan_s", "wall_s")  # wall-clock measurements: the only fields that vary
 ITERATION_FIELDS = (
     "cycle",
@@ -47,6 +47,7 @@ ITERATION_FIELDS = (
     "zmp_margin_min",
     "stride",
     "shift",
+    "order",
 )
 RUN_FIELDS = ("run", "start", "goal", "status", "reason", "D_m", "sim_time_s", "wall_s")
 
@@ -80,11 +81,13 @@ class RunRecord:
     Per iteration: ``cycle (k,)`` the cycle it belongs to, ``S (k, 3)`` the pose at its start
     read from the simulator (x, y in m, yaw in rad), ``G (k, 2)`` the goal (m), ``targets`` and
     ``measured (k, 60, 12)`` the joint targets and measured angles (rad; NaN past the samples
-    executed), ``steps (k,)`` the samples executed, the planner's ``qp_solved``, ``qp_pruned``
-    and ``qp_infeasible (k,)`` QP counts, ``cost (k,)`` its COM cost, ``plan_s (k,)`` its
-    planning time (s), ``zmp_margin_min (k,)`` the smallest planned-ZMP margin (m), and the
-    chosen ``stride`` and ``shift (k,)``. Per run: ``run``, ``start`` and ``goal (2,)`` (m),
-    ``status`` and ``reason``, ``D_m`` (m), ``sim_time_s`` and ``wall_s`` (s). Its ``format``
+    executed), ``steps (k,)`` the samples executed, the planner's ``qp_solved`` (QPs solved,
+    bounds included), ``qp_pruned`` and ``qp_infeasible (k,)`` (assignments) counts,
+    ``cost (k,)`` its COM cost, ``plan_s (k,)`` its planning time (s), ``zmp_margin_min (k,)``
+    the smallest planned-ZMP margin (m), and the MIQP's choice: the cycle's ``stride (k,)``
+    (m), the iteration's own ``shift (k,)`` (samples before its lift-off) and the cycle's leg
+    ``order (k, 4)`` (0-based, in swing order). Per run: ``run``, ``start`` and ``goal (2,)``
+    (m), ``status`` and ``reason``, ``D_m`` (m), ``sim_time_s`` and ``wall_s`` (s). Its ``format``
     array is :data:`RUN_FORMAT`.
     """
 
@@ -102,6 +105,7 @@ class RunRecord:
     zmp_margin_min: np.ndarray
     stride: np.ndarray
     shift: np.ndarray
+    order: np.ndarray
     run: int
     start: np.ndarray
     goal: np.ndarray
@@ -134,14 +138,15 @@ class RunRecord:
                 rows["targets"].append(plan.joint_targets[first : first + per_step])
                 rows["measured"].append(measured[first : first + per_step])
                 rows["steps"].append(done)
-                rows["qp_solved"].append(plan.certificate.solved)
+                rows["qp_solved"].append(plan.qp_count)
                 rows["qp_pruned"].append(plan.certificate.pruned)
                 rows["qp_infeasible"].append(plan.certificate.infeasible)
                 rows["cost"].append(plan.com_solution.cost)
                 rows["plan_s"].append(plan.plan_s)
                 rows["zmp_margin_min"].append(margins[k])
                 rows["stride"].append(plan.candidate.stride)
-                rows["shift"].append(plan.candidate.shift)
+                rows["shift"].append(plan.candidate.shifts[k])
+                rows["order"].append(plan.order)
                 if done < per_step:
                     break  # the walk stopped inside this iteration
         shapes = {
@@ -149,6 +154,7 @@ class RunRecord:
             "G": (0, 2),
             "targets": (0, per_step, 12),
             "measured": (0, per_step, 12),
+            "order": (0, ITERATIONS_PER_CYCLE),
         }
         arrays = {k: np.array(v) if v else np.zeros(shapes.get(k, (0,))) for k, v in rows.items()}
         return cls(
@@ -201,6 +207,7 @@ class RunRecord:
             "G": (n, 2),
             "targets": targets.shape,
             "measured": targets.shape,
+            "order": (n, ITERATIONS_PER_CYCLE),
         }
         for k, want in expected.items():
             if raw[k].shape != want:

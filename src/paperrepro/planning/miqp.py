@@ -54,12 +54,16 @@ def enumerate_miqp(
     lower_bound: Callable[[C], float],
     solve: Callable[[C], tuple[R, float]],
     prune: bool = True,
+    refine: Callable[[C], float] | None = None,
 ) -> MiqpResult[C, R]:
     """Minimise over ``candidates``; ``solve(c)`` returns (solution, objective) or raises.
 
-    ``lower_bound(c)`` must not exceed the objective ``solve(c)`` would return. With
-    ``prune=False`` every candidate is solved (brute force, for checking).
-    Raises :class:`Infeasible` listing the reasons when no candidate is feasible.
+    ``lower_bound(c)`` must not exceed the objective ``solve(c)`` would return; candidates
+    are visited in its order. ``refine(c)``, when given, is a tighter (costlier) bound, asked
+    only of a candidate that ``lower_bound`` did not prune; it may raise :class:`Infeasible`
+    (e.g. an infeasible relaxation). With ``prune=False`` every candidate is solved (brute
+    force, for checking). Raises :class:`Infeasible` listing the reasons when no candidate is
+    feasible.
     """
     if not candidates:
         raise ValueError("candidates is empty: expected at least one discrete assignment")
@@ -74,6 +78,11 @@ def enumerate_miqp(
             pruned_bounds.append(bound)
             continue
         try:
+            if refine is not None:
+                bound = max(bound, refine(candidates[i]))
+                if prune and best is not None and bound >= best[0]:
+                    pruned_bounds.append(bound)
+                    continue
             solution, objective = solve(candidates[i])
         except Infeasible as exc:
             reasons.append(str(exc))

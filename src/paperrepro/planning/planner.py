@@ -8,34 +8,39 @@ iteration and four iterations per cycle. Each candidate's QP is a
 :class:`~paperrepro.planning.com_qp.ComQp` handed to the planner's solve function
 (:func:`paperrepro.planning.com_solve.solve_com` unless another is given).
 
-The cycle's COM spline has two segments per iteration: the four-leg shift (support
-quadrilateral) and the swing (support triangle of the three other feet). It starts from the
-measured state. With ``planner.gait.cycle_end = canonical`` the last leg step ends with a
-closing four-leg shift of ``closing_samples`` (taken from its swing; the cycle stays 240
-samples), and the COM comes to rest at the nominal stance's COM about the new stance centre:
-every cycle then ends, and the next one starts, in the same state relative to its stance, so
-that a cycle's targets depend on (S, G) alone. With ``free`` the COM ends at rest anywhere the
-last triangle allows (the stance centre lies on that triangle's edge, too near to be reached
-with the ZMP margin), and the next cycle starts off centre. The spline is the whole
-robot's centre of mass (body and legs, at its nominal height): the body trajectory is then
-solved for, sample by sample, so that body and legs together put the COM on the spline. The
-legs are a fifth of the mass, and ignoring them (treating the body origin as the COM) moves
-the real ZMP by about as much as the margin.
-The leg order is the crawl's lateral sequence relative to the walking direction
-(``planner.gait.leg_order = heading``), or that of heading 0 for every heading (``fixed``).
+The cycle's COM spline is cut at every lift-off option of every leg step (one knot grid for
+all discrete assignments, see :mod:`paperrepro.planning.cycle_miqp`): a segment before its
+step's lift-off keeps the ZMP in the support quadrilateral, one after it in the triangle of the
+three other feet. It starts from the measured state. With ``planner.gait.cycle_end =
+canonical`` the last leg step ends with a closing four-leg shift of ``closing_samples`` (taken
+from its swing; the cycle stays 240 samples), and the COM comes to rest at the nominal
+stance's COM about the new stance centre: every cycle then ends, and the next one starts, in
+the same state relative to its stance, so that a cycle's targets depend on (S, G) alone. With
+``free`` the COM ends at rest anywhere the last triangle allows (the stance centre lies on
+that triangle's edge, too near to be reached with the ZMP margin), and the next cycle starts
+off centre. The spline is the whole robot's centre of mass (body and legs, at its nominal
+height): the body trajectory is then solved for, sample by sample, so that body and legs
+together put the COM on the spline. The legs are a fifth of the mass, and ignoring them
+(treating the body origin as the COM) moves the real ZMP by about as much as the margin.
 The footholds are aimed from the measured stance centre (mean of the feet less the nominal
 offsets), not from the base: the base follows the centre only up to tracking error, and under
 ``free`` it rests off centre in the last support triangle.
 
-Discrete choices per cycle (one-hot binaries of the MIQP): the stride, a fraction of
-``min(stride_max, distance left)``, and the shift-phase length. Objective: the COM's
-acceleration cost (Eq. 11) plus ``progress_weight * |G - centre_after|``, the distance the
-stance centre will still have to go after the cycle. That progress term is known before the QP
-is solved and the acceleration cost is non-negative, so it is the lower bound that prunes.
+Discrete choices per cycle (the MIQP's binaries): the leg order (``planner.gait.leg_order =
+miqp``: one of the crawl's four lateral sequences; ``heading``: the one the walking direction
+gives; ``fixed``: that of heading 0 for every heading), the stride (a fraction of
+``min(stride_max, distance left)``) and each leg step's lift-off among ``shift_samples``
+(``switch_timing = per_step``) or one for the cycle (``shared``). Objective: the COM's
+acceleration cost (Eq. 11), the swing feet's (``swing_weight`` times their integrated squared
+acceleration, in closed form), and ``progress_weight * |G - centre_after|``, the distance the
+stance centre will still have to go after the cycle. Solved exactly by enumeration with bounds
+(:meth:`CrawlPlanner._enumerate`) or by SCIP (``planner.miqp.solver = scip``,
+:mod:`paperrepro.planning.miqp_scip`).
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,7 +49,8 @@ import numpy as np
 
 from paperrepro.config import PlannerConfig
 from paperrepro.paper import SAMPLES_PER_ITERATION
-from paperrepro.planning import com_qp, com_solve, com_structure, gait, miqp
+from paperrepro.planning import com_qp, com_solve, com_structure, gait, miqp, miqp_scip
+from paperrepro.planning.cycle_miqp import CycleMiqp, Layout, Segment, swing_effort
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon, zmp_at_height
 from paperrepro.robot import kinematics
@@ -65,10 +71,13 @@ class PlanningError(RuntimeError):
 
 @dataclass(frozen=True)
 class Candidate:
-    """One discrete assignment: stride (m of stance-centre travel) and shift samples."""
+    """One discrete assignment: stride (m of stance-centre travel), each leg step's four-leg
+    shift (samples before its lift-off), the legs (0-based) in swing order, and its label."""
 
     stride: float
-    shift: int
+    shifts: tuple[int, ...]
+    order: tuple[int, ...]
+    label: str
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,7 +97,8 @@ class CyclePlan:
     centre: np.ndarray  # (2,) measured stance centre at the cycle's start
     direction: np.ndarray  # (2,) unit walking direction
     plan_s: float  # wall time of the whole plan (MIQP and IK)
-    qp_s: float  # wall time inside the QP solves
+    qp_s: float  # wall time of the MIQP (its QP solves, or SCIP)
+    qp_count: int  # QPs solved, bounds' relaxations included (0 under SCIP)
     ik_s: float  # wall time of the IK
 
     @property
@@ -128,40 +138,187 @@ class CrawlPlanner:
         self.closing = g.closing_samples if g.cycle_end == "canonical" else 0
         # One order for every heading keeps the targets continuous in the heading.
         forward = np.array([1.0, 0.0])
-        fixed = g.leg_order == "fixed"
-        self.fixed_order = gait.crawl_order(forward, self.model.hips[:, :2]) if fixed else None
-        self.structures = {
-            shift: com_structure.com_qp_structure(
-                self._durations(shift),
-                cfg.qp.zmp_samples_per_segment,
-                com_height_m=self.com_height,
-                gravity=gravity,
-            )
-            for shift in cfg.miqp.shift_samples
-        }
+        self.fixed_order = gait.crawl_order(forward, self.model.hips[:, :2])
+        # The swing feet's squared acceleration counts by the leg's share of the mass unless
+        # a weight is given.
+        w = cfg.miqp.swing_weight
+        self.swing_weight = self.model.leg_mass / self.model.total_mass if w is None else w
+        self.shift_options = tuple(sorted(set(cfg.miqp.shift_samples)))
+        self.segments = self._segments()
+        self.structure = com_structure.com_qp_structure(
+            [(seg.end - seg.first) * self.dt for seg in self.segments],
+            cfg.qp.zmp_samples_per_segment,
+            com_height_m=self.com_height,
+            gravity=gravity,
+        )
         self.solve = solve
 
-    def _durations(self, shift: int) -> tuple[float, ...]:
-        """Segment durations (s): shift and swing per leg step, then the closing shift if any."""
-        steps = (shift * self.dt, (self.per_step - shift) * self.dt) * ITERATIONS_PER_CYCLE
-        if not self.closing:
-            return steps
-        last_swing = (self.per_step - shift - self.closing) * self.dt
-        return (*steps[:-1], last_swing, self.closing * self.dt)
+    def _segments(self) -> tuple[Segment, ...]:
+        """The cycle's spline segments: each leg step cut at every shift option (one knot
+        grid for all assignments, so that they share one QP structure and differ only in
+        which polygon each segment's ZMP lies in), then the closing shift if any."""
+        out = []
+        for k in range(ITERATIONS_PER_CYCLE):
+            cuts = [0, *self.shift_options, self._swing_end(k)]
+            out.extend(Segment(k, a, b) for a, b in itertools.pairwise(cuts))
+        if self.closing:
+            last = ITERATIONS_PER_CYCLE - 1
+            out.append(Segment(last, self.per_step - self.closing, self.per_step, closing=True))
+        return tuple(out)
+
+    def _swing_end(self, k: int) -> int:
+        """Sample (within step ``k``) where its swing ends: the last gives up the closing."""
+        return self.per_step - (self.closing if k == ITERATIONS_PER_CYCLE - 1 else 0)
 
     def _swing_samples(self, shift: int, k: int) -> int:
         """Samples of iteration ``k``'s swing (the last one gives up the closing shift)."""
-        closing = self.closing if k == ITERATIONS_PER_CYCLE - 1 else 0
-        return self.per_step - shift - closing
+        return self._swing_end(k) - shift
 
     def stance_centre(self, feet: np.ndarray) -> np.ndarray:
         """Where the body origin would be were the measured feet ``(4, 3)`` nominal (m)."""
         return self.stance.centre(feet)
 
-    def candidates(self, distance: float) -> list[Candidate]:
-        m = self.cfg.miqp
-        longest = min(self.cfg.gait.stride_max, distance)
-        return [Candidate(f * longest, n) for f in m.stride_fractions for n in m.shift_samples]
+    def footholds(self, centre: np.ndarray, step: np.ndarray) -> np.ndarray:
+        """The nominal stance ``(4, 3)`` (m) about ``centre + step`` (m)."""
+        target = centre + step + self.stance.offsets[:, :2]
+        return np.column_stack([target, np.full(N_LEGS, self.stance.foot_height)])
+
+    def orders(self, direction: np.ndarray) -> tuple[tuple[int, ...], ...]:
+        """The leg orders the MIQP may choose for a walking ``direction``: one under
+        ``leg_order`` fixed or heading, the crawl's four lateral sequences under miqp."""
+        hips = self.model.hips[:, :2]
+        rule = self.cfg.gait.leg_order
+        if rule == "fixed":
+            return (self.fixed_order,)
+        if rule == "heading":
+            return (gait.crawl_order(direction, hips),)
+        found: list[tuple[int, ...]] = []
+        for heading in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi):
+            order = gait.crawl_order(np.array([np.cos(heading), np.sin(heading)]), hips)
+            if order not in found:
+                found.append(order)
+        return tuple(found)
+
+    def cycle_miqp(self, start, feet, centre, to_goal) -> CycleMiqp:
+        """The cycle's MIQP from its start state ``(2, 3)``, feet ``(4, 3)``, stance centre
+        ``(2,)`` and goal offset ``(2,)`` (m).
+
+        Raises :class:`~paperrepro.planning.miqp.Infeasible` when no layout has polygons.
+        """
+        m, g = self.cfg.miqp, self.cfg.gait
+        distance = float(np.hypot(*to_goal))
+        direction = to_goal / distance
+        longest = min(g.stride_max, distance)
+        layouts = [
+            Layout(order, f * longest)
+            for order in self.orders(direction)
+            for f in m.stride_fractions
+        ]
+        four, three, ends, swing, progress, kept, reasons = [], [], [], [], [], [], []
+        seconds = self.dt * np.array(
+            [
+                [self._swing_samples(s, k) for s in self.shift_options]
+                for k in range(ITERATIONS_PER_CYCLE)
+            ]
+        )
+        for layout in layouts:
+            stride, order = layout.stride, layout.order
+            targets = self.footholds(centre, stride * direction)
+            now = feet.copy()
+            quads, triangles, travel = [], [], []
+            try:
+                for leg in order:
+                    quads.append(support_polygon(now[:, :2]).halfplanes)
+                    others = [i for i in range(N_LEGS) if i != leg]
+                    triangles.append(support_polygon(now[others, :2]).halfplanes)
+                    travel.append(float(np.hypot(*(targets[leg, :2] - now[leg, :2]))))
+                    now[leg] = targets[leg]
+                closing = support_polygon(now[:, :2]).halfplanes if self.closing else None
+            except DegeneratePolygonError as exc:  # this layout has no support polygons
+                reasons.append(f"stride {stride:.3f} m: {exc}")
+                continue
+            kept.append(layout)
+            four.append(tuple(closing if s.closing else quads[s.step] for s in self.segments))
+            three.append(tuple(closing if s.closing else triangles[s.step] for s in self.segments))
+            if self.closing:  # at rest at the nominal COM about the new stance centre
+                rest = centre + stride * direction + self.com_offset
+                ends.append(np.column_stack([rest, np.zeros(2), np.zeros(2)]))
+            else:  # at rest, anywhere the last triangle allows
+                ends.append(np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)]))
+            effort = swing_effort(np.array(travel)[:, None], g.swing_height, seconds)
+            swing.append(self.swing_weight * effort)
+            progress.append(m.progress_weight * float(np.hypot(*(to_goal - stride * direction))))
+        if not kept:
+            raise miqp.Infeasible(
+                f"every layout's support polygons degenerate; first: {reasons[0]}"
+            )
+        labels = tuple(
+            f"iteration {s.step + 1} closing shift"
+            if s.closing
+            else f"iteration {s.step + 1} samples {s.first}-{s.end}"
+            for s in self.segments
+        )
+        return CycleMiqp(
+            structure=self.structure,
+            segments=self.segments,
+            shift_options=self.shift_options,
+            layouts=tuple(kept),
+            start=start,
+            ends=tuple(ends),
+            margin=self.cfg.qp.zmp_margin,
+            four_legged=tuple(four),
+            three_legged=tuple(three),
+            progress=np.array(progress),
+            swing=np.array(swing),
+            shared=m.switch_timing == "shared",
+            labels=labels,
+        )
+
+    def _enumerate(self, problem: CycleMiqp, prune: bool):
+        """Exact enumeration with bounds: a layout's relaxation (every step shifting longest)
+        is solved when first needed and bounds the COM cost of all the layout's assignments.
+        Returns the assignment, its solution, the certificate and the QPs solved."""
+        relaxations: dict[int, tuple] = {}
+        count = [0]
+
+        describe = problem.describe
+
+        def qp_solve(a):
+            count[0] += 1
+            try:
+                return self.solve(problem.qp(a))
+            except com_qp.ComQpInfeasible as exc:
+                raise miqp.Infeasible(f"{describe(a)}: {exc}") from None
+            except com_qp.ComQpSolverError as exc:  # numerical failure: not a solution either
+                raise miqp.Infeasible(f"{describe(a)}: piqp failed: {exc}") from None
+
+        def relaxation(i: int):
+            if i not in relaxations:
+                try:
+                    relaxations[i] = (qp_solve(problem.relaxed(i)), None)
+                except miqp.Infeasible as exc:
+                    relaxations[i] = (None, exc)
+            return relaxations[i]
+
+        def refine(a) -> float:
+            solution, exc = relaxation(a.layout)
+            if solution is None:  # the relaxation's infeasibility covers the whole stride
+                raise miqp.Infeasible(f"{describe(a)}: relaxation infeasible: {exc}")
+            return problem.known_cost(a) + solution.cost
+
+        def solve(a):
+            if a == problem.relaxed(a.layout):
+                solution, exc = relaxation(a.layout)
+                if solution is None:
+                    raise exc
+            else:
+                solution = qp_solve(a)
+            return solution, solution.cost + problem.known_cost(a)
+
+        best = miqp.enumerate_miqp(
+            problem.assignments(), problem.known_cost, solve, prune, refine=refine
+        )
+        return best.candidate, best.solution, best.certificate, count[0]
 
     def plan_cycle(
         self,
@@ -187,71 +344,25 @@ class CrawlPlanner:
         if distance < 1e-6:
             raise PlanningError(f"goal {list(goal)} is at the stance centre: nothing to plan")
         direction = to_goal / distance
-        order = self.fixed_order or gait.crawl_order(direction, self.model.hips[:, :2])
         start = np.column_stack([com_now[:2], np.asarray(base_vel)[:2], np.zeros(2)])
-        weight = self.cfg.miqp.progress_weight
-        margin = self.cfg.qp.zmp_margin
-        labels = [
-            f"iteration {k + 1} {phase} (leg {order[k] + 1} swings)"
-            for k in range(ITERATIONS_PER_CYCLE)
-            for phase in ("shift", "swing")
-        ]
-        if self.closing:
-            labels.append(f"iteration {ITERATIONS_PER_CYCLE} closing shift")
-
-        def end_state(c: Candidate) -> np.ndarray:
-            if not self.closing:  # at rest, anywhere the last triangle allows
-                return np.column_stack([np.full(2, np.nan), np.zeros(2), np.zeros(2)])
-            rest = centre + c.stride * direction + self.com_offset
-            return np.column_stack([rest, np.zeros(2), np.zeros(2)])
-
-        qp_time = [0.0]
-
-        def footholds(c: Candidate) -> np.ndarray:
-            target = centre + c.stride * direction + self.stance.offsets[:, :2]
-            return np.column_stack([target, np.full(N_LEGS, self.stance.foot_height)])
-
-        def progress(c: Candidate) -> float:
-            return weight * float(np.hypot(*(to_goal - c.stride * direction)))
-
-        def solve(c: Candidate):
-            what = f"stride {c.stride:.3f} m, shift {c.shift}"
-            targets = footholds(c)
-            now = feet.copy()
-            halfplanes = []
-            try:
-                for leg in order:
-                    halfplanes.append(support_polygon(now[:, :2]).halfplanes)
-                    others = [i for i in range(N_LEGS) if i != leg]
-                    halfplanes.append(support_polygon(now[others, :2]).halfplanes)
-                    now[leg] = targets[leg]
-                if self.closing:
-                    halfplanes.append(support_polygon(now[:, :2]).halfplanes)
-            except DegeneratePolygonError as exc:
-                raise miqp.Infeasible(f"{what}: {exc}") from None
-            t = time.perf_counter()
-            try:
-                structure = self.structures[c.shift]
-                qp = com_qp.ComQp(structure, halfplanes, start, end_state(c), margin, labels)
-                solution = self.solve(qp)
-            except com_qp.ComQpInfeasible as exc:
-                raise miqp.Infeasible(f"{what}: {exc}") from None
-            except com_qp.ComQpSolverError as exc:  # numerical failure: not a solution either
-                raise miqp.Infeasible(f"{what}: piqp failed: {exc}") from None
-            finally:
-                qp_time[0] += time.perf_counter() - t
-            return solution, solution.cost + progress(c)
-
+        t_qp = time.perf_counter()
         try:
-            best = miqp.enumerate_miqp(self.candidates(distance), progress, solve, prune)
+            problem = self.cycle_miqp(start, feet, centre, to_goal)
+            if self.cfg.miqp.solver == "scip":
+                assignment, solution, certificate = miqp_scip.solve(problem)
+                qp_count = 0
+            else:
+                assignment, solution, certificate, qp_count = self._enumerate(problem, prune)
         except miqp.Infeasible as exc:
             where = centre.round(4).tolist()
             raise PlanningError(f"no feasible cycle from {where}: {exc}") from None
-
+        qp_s = time.perf_counter() - t_qp
+        layout = problem.layouts[assignment.layout]
+        order = layout.order
+        c = Candidate(layout.stride, assignment.shifts, order, problem.describe(assignment))
         t_ik = time.perf_counter()
-        c = best.candidate
         com, zmp, feet_traj, stance = self._trajectories(
-            best.solution, c, feet, footholds(c), order
+            solution, c, feet, self.footholds(centre, c.stride * direction), order
         )
         pose, q = self._body_for_com(com, feet_traj)
         done = time.perf_counter()
@@ -264,12 +375,13 @@ class CrawlPlanner:
             stance=stance,
             order=order,
             candidate=c,
-            certificate=best.certificate,
-            com_solution=best.solution,
+            certificate=certificate,
+            com_solution=solution,
             centre=centre,
             direction=direction,
             plan_s=done - t0,
-            qp_s=qp_time[0],
+            qp_s=qp_s,
+            qp_count=qp_count,
             ik_s=done - t_ik,
         )
 
@@ -300,8 +412,8 @@ class CrawlPlanner:
         feet_traj = np.broadcast_to(feet, (self.samples, N_LEGS, 3)).copy()
         stance = np.ones((self.samples, N_LEGS), dtype=bool)
         for k, leg in enumerate(order):
-            swing = self._swing_samples(c.shift, k)
-            first = k * self.per_step + c.shift
+            swing = self._swing_samples(c.shifts[k], k)
+            first = k * self.per_step + c.shifts[k]
             path = gait.swing_trajectory(feet[leg], targets[leg], swing, self.cfg.gait.swing_height)
             feet_traj[first : first + swing, leg] = path
             feet_traj[first + swing :, leg] = targets[leg]

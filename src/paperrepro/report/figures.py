@@ -243,13 +243,15 @@ def fig8_time_vs_epochs(
     cm_paced_s,
     path: str | os.PathLike[str],
     dpi: int = 150,
+    cm_scip_paced_s=(),
 ) -> None:
     """Figure 8: mean walking time T (s) of the PM walks against epochs, two panels.
 
     (a) the wall-clock time of our walks; (b) the time at real-time pacing (simulated time
     plus planning or inference time), what we take the paper's T to be (our reading, as
     docs/decisions.md says: the paper does not say how T was measured), with the paper's
-    values. ``pm_* (milestones, trials)``, ``cm_* (trials,)``, s; NaN left out.
+    values, and CM's mean when SCIP solves its MIQPs (``cm_scip_paced_s (trials,)``, if
+    any). ``pm_* (milestones, trials)``, ``cm_* (trials,)``, s; NaN left out.
     """
     epochs, pm_wall, cm_wall = _check_versus_epochs(
         epochs, pm_wall_s, cm_wall_s, "pm_wall_s", "cm_wall_s"
@@ -262,6 +264,17 @@ def fig8_time_vs_epochs(
     _versus_epochs(
         paced, epochs, pm_paced, cm_paced, "s", paper.FIG8_BEST_T_S, paper.TABLE5_MEAN_T_S["cm"]
     )
+    scip = np.asarray(cm_scip_paced_s, dtype=float)
+    scip = scip[np.isfinite(scip)]
+    if scip.size:
+        paced.axhline(
+            float(scip.mean()),
+            color="tab:purple",
+            ls="--",
+            lw=1.5,
+            label=f"CM, MIQPs by SCIP: mean of {scip.size} trial(s)",
+        )
+        paced.legend(fontsize=8)
     wall.set_title("(a) wall-clock time of our walks")
     paced.set_title("(b) at real-time pacing: simulated time + planning or inference time")
     wall.set_ylabel("T wall (s)")

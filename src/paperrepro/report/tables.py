@@ -173,7 +173,10 @@ def _paper_column(values: Sequence[float], n: int) -> np.ndarray:
 
 
 def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
-    _check_method(summaries, method, "table5")
+    """Rows of ``method`` (``cm_scip``: CM walks whose MIQPs SCIP solved, beside the paper's
+    CM)."""
+    walked = "cm" if method == "cm_scip" else method
+    _check_method(summaries, walked, "table5")
     n = len(summaries)
     values = {col: column_values(summaries, col) for col in TABLE5_VALUES}
     statuses = [s.status.value for s in summaries]
@@ -186,8 +189,8 @@ def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
             "status": statuses,
             "stop_rule": [s.stop_rule for s in summaries],
             **values,
-            "paper_D_cm": _paper_column(paper.TABLE5_D_CM[method], n),
-            "paper_T_s": _paper_column(paper.TABLE5_T_S[method], n),
+            "paper_D_cm": _paper_column(paper.TABLE5_D_CM[walked], n),
+            "paper_T_s": _paper_column(paper.TABLE5_T_S[walked], n),
         }
     )
     numeric = [*TABLE5_VALUES]
@@ -198,13 +201,15 @@ def _table5_method(summaries: Sequence[Summary], method: str) -> pd.DataFrame:
         "status": reached_label(statuses),
         "stop_rule": "+".join(rules),
         **trials[numeric].mean().to_dict(),
-        "paper_D_cm": paper.TABLE5_MEAN_D_CM[method],
-        "paper_T_s": paper.TABLE5_MEAN_T_S[method],
+        "paper_D_cm": paper.TABLE5_MEAN_D_CM[walked],
+        "paper_T_s": paper.TABLE5_MEAN_T_S[walked],
     }
     return pd.concat([trials, pd.DataFrame([mean])], ignore_index=True)
 
 
-def table5(cm: Sequence[Summary], pm: Sequence[Summary]) -> pd.DataFrame:
+def table5(
+    cm: Sequence[Summary], pm: Sequence[Summary], cm_scip: Sequence[Summary] = ()
+) -> pd.DataFrame:
     """Table 5: one row per (method, trial), then a ``mean`` row per method.
 
     Columns: method, trial (1-based in the given order, or ``"mean"``), epochs (NaN for CM),
@@ -216,9 +221,14 @@ def table5(cm: Sequence[Summary], pm: Sequence[Summary]) -> pd.DataFrame:
     :class:`paperrepro.sim.walker.WalkSummary`), D_stance_cm (the stance centre's distance),
     D_fresh_cm, cycles_fresh, sim_time_fresh_s and T_paced_fresh_s (where the ``fresh`` stop
     rule ends the same walk), and the paper's paper_D_cm and paper_T_s for that trial or mean.
+    ``cm_scip``, when given, adds method ``cm_scip``: CM's first trials with every cycle's MIQP
+    solved by SCIP (``planner.miqp.solver=scip``), beside the paper's CM values.
     Rounded to 4 decimals; the means are those of the unrounded trials, skipping NaN.
     """
-    df = pd.concat([_table5_method(cm, "cm"), _table5_method(pm, "pm")], ignore_index=True)
+    parts = [_table5_method(cm, "cm"), _table5_method(pm, "pm")]
+    if cm_scip:
+        parts.append(_table5_method(cm_scip, "cm_scip"))
+    df = pd.concat(parts, ignore_index=True)
     return df.round(DIGITS)
 
 
@@ -230,10 +240,11 @@ def mean_row(df: pd.DataFrame, method: str) -> pd.Series:
     return rows.iloc[0]
 
 
-def t_ratio(df: pd.DataFrame, column: str = "T_paced_s") -> float:
-    """CM mean over PM mean of a :func:`table5` time ``column`` (NaN when either is missing)."""
-    cm, pm = float(mean_row(df, "cm")[column]), float(mean_row(df, "pm")[column])
-    return cm / pm if pm else math.nan
+def t_ratio(df: pd.DataFrame, column: str = "T_paced_s", cm: str = "cm") -> float:
+    """Mean of method ``cm`` (``cm`` or ``cm_scip``) over PM's mean of a :func:`table5` time
+    ``column`` (NaN when either is missing)."""
+    top, pm = float(mean_row(df, cm)[column]), float(mean_row(df, "pm")[column])
+    return top / pm if pm else math.nan
 
 
 # ----------------------------------------------------------------------------- Table 6
@@ -332,6 +343,7 @@ def table5_markdown(df: pd.DataFrame) -> str:
     the mean row, mean T paced over mean cycles), and the paper's D and T.
     """
     by_method = {m: df[df["method"] == m].set_index("trial") for m in ("cm", "pm")}
+    solvers = scip_markdown(df)
     trials = sorted({t for part in by_method.values() for t in part.index if t != "mean"})
     order = [*trials, "mean"]
     cells = (  # (header, column, decimals)
@@ -368,7 +380,41 @@ def table5_markdown(df: pd.DataFrame) -> str:
         + markdown_table(header, rows)
         + f"\nCM/PM ratio of mean T: wall {fmt(wall, 3)}, paced {fmt(paced, 3)}; "
         f"paper {paper.CM_PM_T_RATIO:.2f} "
-        f"({paper.TABLE5_MEAN_T_S['cm']:g} / {paper.TABLE5_MEAN_T_S['pm']:g} s).\n"
+        f"({paper.TABLE5_MEAN_T_S['cm']:g} / {paper.TABLE5_MEAN_T_S['pm']:g} s).\n" + solvers
+    )
+
+
+def scip_markdown(df: pd.DataFrame) -> str:
+    """CM's T under both MIQP solvers, trial by trial: the enumeration's and SCIP's walks,
+    their planning time per cycle and the CM/PM ratio each gives; empty without ``cm_scip``."""
+    if "cm_scip" not in set(df["method"]):
+        return "\nCM under SCIP: not walked (eval.scip_trials=0).\n"
+    enum = df[df["method"] == "cm"].set_index("trial")
+    scip = df[df["method"] == "cm_scip"].set_index("trial")
+    order = [t for t in scip.index if t != "mean"] + ["mean"]
+    rows = []
+    for t in order:
+        row = [str(t)]
+        for part in (enum, scip):
+            if t == "mean":  # the mean over the same trials SCIP walked
+                same = part.loc[[x for x in order if x != "mean"]]
+                values = same[["D_cm", "cycles", "T_paced_s", "plan_ms_median"]].mean()
+            else:
+                values = part.loc[t, ["D_cm", "cycles", "T_paced_s", "plan_ms_median"]]
+            row += [fmt(values["D_cm"]), fmt(values["cycles"], 1)]
+            row += [fmt(values["T_paced_s"]), fmt(values["plan_ms_median"], 1)]
+        rows.append(row)
+    header = ["trial"] + [
+        f"{who} {name}"
+        for who in ("enumeration", "SCIP")
+        for name in ("D", "cycles", "T paced", "plan ms/cycle")
+    ]
+    ratio = t_ratio(df, "T_paced_s", "cm_scip")
+    return (
+        "\nCM's T under both MIQP solvers (`planner.miqp.solver`): the same trials, each "
+        "cycle's MIQP solved by the exact enumeration or by SCIP (plan ms/cycle: median "
+        "planning time per cycle). SCIP's CM over PM's mean T paced: "
+        f"{fmt(ratio, 3)} (paper {paper.CM_PM_T_RATIO:.2f}).\n\n" + markdown_table(header, rows)
     )
 
 

@@ -44,8 +44,13 @@ class RobotModel:
     foot_mass: float  # kg, at the foot point
 
     @property
+    def leg_mass(self) -> float:
+        """One leg's links and foot (kg)."""
+        return float(self.link_masses.sum()) + self.foot_mass
+
+    @property
     def total_mass(self) -> float:
-        return self.body_mass + N_LEGS * (float(self.link_masses.sum()) + self.foot_mass)
+        return self.body_mass + N_LEGS * self.leg_mass
 
     @property
     def reach(self) -> tuple[float, float]:
