@@ -34,7 +34,7 @@ gives; ``fixed``: that of heading 0 for every heading), the stride (a fraction o
 acceleration cost (Eq. 11), the swing feet's (``swing_weight`` times their integrated squared
 acceleration, in closed form), and ``progress_weight * |G - centre_after|``, the distance the
 stance centre will still have to go after the cycle. Solved exactly by enumeration with bounds
-(:meth:`CrawlPlanner._enumerate`) or by SCIP (``planner.miqp.solver = scip``,
+(:meth:`CrawlPlanner.solve_by_enumeration`) or by SCIP (``planner.miqp.solver = scip``,
 :mod:`paperrepro.planning.miqp_scip`).
 """
 
@@ -99,6 +99,7 @@ class CyclePlan:
     plan_s: float  # wall time of the whole plan (MIQP and IK)
     qp_s: float  # wall time of the MIQP (its QP solves, or SCIP)
     qp_count: int  # QPs solved, bounds' relaxations included (0 under SCIP)
+    problem: CycleMiqp  # the cycle's MIQP, as built from the measured state
     ik_s: float  # wall time of the IK
 
     @property
@@ -274,7 +275,7 @@ class CrawlPlanner:
             labels=labels,
         )
 
-    def _enumerate(self, problem: CycleMiqp, prune: bool):
+    def solve_by_enumeration(self, problem: CycleMiqp, prune: bool = True):
         """Exact enumeration with bounds: a layout's relaxation (every step shifting longest)
         is solved when first needed and bounds the COM cost of all the layout's assignments.
         Returns the assignment, its solution, the certificate and the QPs solved."""
@@ -352,7 +353,9 @@ class CrawlPlanner:
                 assignment, solution, certificate = miqp_scip.solve(problem)
                 qp_count = 0
             else:
-                assignment, solution, certificate, qp_count = self._enumerate(problem, prune)
+                assignment, solution, certificate, qp_count = self.solve_by_enumeration(
+                    problem, prune
+                )
         except miqp.Infeasible as exc:
             where = centre.round(4).tolist()
             raise PlanningError(f"no feasible cycle from {where}: {exc}") from None
@@ -382,6 +385,7 @@ class CrawlPlanner:
             plan_s=done - t0,
             qp_s=qp_s,
             qp_count=qp_count,
+            problem=problem,
             ik_s=done - t_ik,
         )
 
