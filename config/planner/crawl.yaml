@@ -14,7 +14,8 @@ qp:
   zmp_margin: 0.03            # m kept inside the support polygon
   zmp_samples_per_segment: 21 # check samples per spline segment, both ends included
 miqp:
-  stride_fractions: [1.0, 0.75, 0.5]   # candidate strides, of min(stride_max, distance left)
+  stride_fractions: [1.0]              # candidate strides, of min(stride_max, distance left);
+                                       # [1.0, 0.75, 0.5] triples the QPs (docs/decisions.md)
   shift_samples: [15, 20, 25]          # lift-off options of each leg step (samples of four-leg shift)
   switch_timing: shared                # or per_step: each leg step its own lift-off (docs/decisions.md)
   swing_weight: null                   # of the swing feet's squared acceleration; null: leg mass share

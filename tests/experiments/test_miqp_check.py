@@ -1,7 +1,7 @@
 """The footstep MIQP of recorded cycles: the exact enumeration and SCIP find the same optimum.
 
-Cycles are recorded from real PyBullet walks of data-generation runs. SCIP takes about a
-minute on the default MIQP (36 assignments; benchmarks/miqp_scip.py measures it), so the
+Cycles are recorded from real PyBullet walks of data-generation runs. SCIP takes tens of
+seconds on the default MIQP (12 assignments; benchmarks/miqp_scip.py measures it), so the
 twenty-cycle check runs on a smaller MIQP of the same formulation (one leg order, two strides:
 six assignments), and one recorded cycle is checked on the default MIQP itself.
 """
@@ -45,7 +45,7 @@ def test_scip_finds_the_enumerations_optimum_on_twenty_recorded_cycles(tmp_path)
 def test_scip_finds_the_optimum_of_a_recorded_default_miqp(tmp_path) -> None:
     planner, problems = recorded([], [0], tmp_path)
     problem = problems[-1]  # the paper's walk: its last cycle stops near the goal
-    assert len(problem.assignments()) == 36
+    assert len(problem.assignments()) == 12
     check = cross_check(planner, problem)
     assert check.relative_gap <= RTOL, check
     assert check.scip_label == check.enumeration_label, check

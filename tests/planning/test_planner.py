@@ -98,7 +98,7 @@ def test_pruned_miqp_equals_brute_force(planner: CrawlPlanner, goal) -> None:
     assert fast.certificate.best_objective == pytest.approx(slow.certificate.best_objective)
     problem = planner.cycle_miqp(*miqp_inputs(planner, state, goal))
     assignments = len(problem.assignments())
-    assert assignments == 4 * 3 * 3  # leg orders x strides x shared timings
+    assert assignments == 4 * 3  # leg orders x shared timings (one stride)
     assert slow.certificate.solved + slow.certificate.infeasible == assignments
     assert fast.certificate.solved <= slow.certificate.solved
     assert fast.qp_count < slow.qp_count
@@ -195,7 +195,7 @@ def test_infeasible_request_is_one_line_naming_iteration_and_family() -> None:
         tight.plan_cycle(*at_rest(tight), np.array([0.0, -0.5]))
     message = str(info.value)
     assert "\n" not in message
-    assert "all 36 discrete assignments are infeasible" in message
+    assert "all 12 discrete assignments are infeasible" in message
     assert "iteration 1" in message and "ZMP support polygon" in message
 
 

@@ -235,3 +235,22 @@ def test_a_misspelt_summary_key_is_an_error_not_a_nan_column(walks, summary) -> 
         summary_values(cm, "D_cm")
     with pytest.raises(ValueError, match=r"unknown keys \['d_m'\]"):
         summary("cm", 0, d_m=0.1)
+
+
+def test_table5_gives_cms_t_under_both_miqp_solvers(walks, summary, has_row):
+    cm, pm = walks
+    scip = [summary("cm", 0, D_m=0.08, sim_time_s=28.0, compute_s=40.0)]
+    df = table5(cm, pm, scip)
+    row = mean_row(df, "cm_scip")
+    assert row["T_paced_s"] == pytest.approx(68.0) and row["paper_T_s"] == pytest.approx(
+        paper.TABLE5_MEAN_T_S["cm"]
+    )
+    assert t_ratio(df, "T_paced_s", "cm_scip") == pytest.approx(
+        68.0 / mean_row(df, "pm")["T_paced_s"]
+    )
+    text = table5_markdown(df)
+    assert "CM's T under both MIQP solvers" in text
+    # Trial 1 under both solvers: the enumeration's 32 s paced beside SCIP's 68 s.
+    cells = ["1", "8.0000", "7.0", "32.0000", "500.0", "8.0000", "7.0", "68.0000", "500.0"]
+    assert has_row(text, cells), text
+    assert "CM under SCIP: not walked" in table5_markdown(table5(cm, pm))

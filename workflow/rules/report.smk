@@ -89,6 +89,7 @@ rule report:
         dataset=rules.clean_dataset.output.summary,
         metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=all_pm_trials(),
         heldout_cm=heldout("cm"),
         heldout_pm=heldout("pm"),

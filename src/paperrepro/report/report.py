@@ -316,6 +316,7 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
             t_ratio(inputs.table5, "T_paced_s"),
             ratio_note,
         ),
+        *_scip_ratio(inputs.table5),
         Comparison(
             "Table 5: CM/PM ratio of mean T, wall",
             paper.CM_PM_T_RATIO,
@@ -449,6 +450,41 @@ def _heldout(cm: Sequence[Summary], pm: Sequence[Summary], epochs: int) -> str:
     )
 
 
+def _scip_ratio(table5: pd.DataFrame) -> list[Comparison]:
+    """The CM/PM ratio of T paced with CM's MIQPs solved by SCIP, when those walks exist."""
+    if "cm_scip" not in set(table5["method"]):
+        return []
+    scip = mean_row(table5, "cm_scip")
+    note = f"CM's MIQPs by SCIP ({scip['status']}, planner.miqp.solver=scip)"
+    return [
+        Comparison(
+            "Table 5: CM/PM ratio of mean T, paced, MIQPs by SCIP",
+            paper.CM_PM_T_RATIO,
+            t_ratio(table5, "T_paced_s", "cm_scip"),
+            note,
+        )
+    ]
+
+
+def _scip_sentence(table5: pd.DataFrame) -> str:
+    """How much of the paper's ratio a general MIQP solver's planning time gives."""
+    if "cm_scip" not in set(table5["method"]):
+        return ""
+    scip = mean_row(table5, "cm_scip")
+    compute, cycles = float(scip["compute_s"]), float(scip["cycles"])
+    if not (np.isfinite(compute) and np.isfinite(cycles) and cycles > 0):
+        return ""
+    ratio = t_ratio(table5, "T_paced_s", "cm_scip")
+    return (
+        f" With each cycle's MIQP solved by SCIP instead (the same MIQP, a general "
+        f"mixed-integer solver: `planner.miqp.solver=scip`), CM plans a cycle in "
+        f"{compute / cycles:.1f} s and the ratio is {ratio:.2f} (trials "
+        f"{scip['status']}): a general MIQP solve per cycle explains "
+        f"{'more than' if ratio > paper.CM_PM_T_RATIO else 'part of'} the paper's "
+        f"{paper.CM_PM_T_RATIO:.2f}."
+    )
+
+
 def _t_ratio_explanation(table5: pd.DataFrame) -> str:
     """Why our CM/PM ratio of T differs from the paper's, from Table 5's means."""
     cm, pm = mean_row(table5, "cm"), mean_row(table5, "pm")
@@ -474,7 +510,7 @@ def _t_ratio_explanation(table5: pd.DataFrame) -> str:
         f"{paper.TABLE5_T_S['cm'][1]:g} s, over its own {paper.TIME_LIMIT_S:g} s limit. "
         f"For our ratio to reach {ratio:.2f} with these walks, CM would have to spend "
         f"{needed:.1f} s planning each cycle, "
-        f"{needed / (cm_compute / cm_cycles):.0f} times what ours takes."
+        f"{needed / (cm_compute / cm_cycles):.0f} times what ours takes." + _scip_sentence(table5)
     )
 
 
