@@ -24,7 +24,9 @@ cross-check test compares its objective with the enumeration's.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,6 +46,12 @@ SCIP_SETTINGS: dict[str, float | int] = {
     "numerics/feastol": 1e-9,
     "numerics/dualfeastol": 1e-8,
     "display/verblevel": 0,
+    # Two heuristics and the restart after presolve cost most of the time on these models
+    # (35 s against 6 s on one cycle) and found nothing the NLP heuristic did not; with them
+    # SCIP 10 also aborted with a corrupted heap on recorded cycles.
+    "heuristics/intshifting/freq": -1,
+    "heuristics/mpec/freq": -1,
+    "presolving/maxrestarts": 0,
     "randomization/randomseedshift": 0,
 }
 
@@ -76,10 +84,36 @@ def _rows(model, w, A: sp.csr_matrix, rhs: np.ndarray, sense: str, extra=None) -
 def solve(problem: CycleMiqp, *, time_limit_s: float = 600.0):
     """Solve ``problem`` with SCIP: ``(assignment, ComSolution, Certificate)``.
 
-    The certificate's ``solved`` is SCIP's branch-and-bound node count. Raises
-    :class:`~paperrepro.planning.miqp.Infeasible` when SCIP proves the MIQP infeasible or
-    finds no solution within ``time_limit_s``.
+    SCIP runs in a fresh child process per solve: PySCIPOpt corrupts the heap after many
+    models are built and freed in one process (PySCIPOpt issue 985; seen here as "double free
+    or corruption" in a walk's third cycle), and a child's heap dies with it. The spawn costs
+    about a second, small beside SCIP's tens of seconds; ``ComSolution.solve_time_s`` is
+    SCIP's own, the planner's times include the spawn. The certificate's ``solved`` is SCIP's
+    branch-and-bound node count. Raises :class:`~paperrepro.planning.miqp.Infeasible` when
+    SCIP proves the MIQP infeasible or finds no solution within ``time_limit_s``.
     """
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        outcome = pool.submit(_solve_here, problem, time_limit_s).result()
+    if isinstance(outcome, str):
+        raise miqp.Infeasible(outcome)
+    assignment, z, seconds, status, objective, nodes = outcome
+    solution = _solution(problem, assignment, z, seconds, status)
+    certificate = miqp.Certificate(
+        candidates=len(problem.assignments()),
+        solved=nodes,
+        infeasible=0,
+        pruned=0,
+        best_objective=objective,
+        runner_up_objective=math.inf,
+        smallest_pruned_bound=math.inf,
+    )
+    return assignment, solution, certificate
+
+
+def _solve_here(problem: CycleMiqp, time_limit_s: float):
+    """In this process: ``(assignment, z, seconds, status, objective, nodes)``, or the reason
+    (a string) when there is no assignment."""
     from pyscipopt import Model, quicksum
 
     t0 = time.perf_counter()
@@ -183,26 +217,20 @@ def solve(problem: CycleMiqp, *, time_limit_s: float = 600.0):
     model.optimize()
     status = model.getStatus()
     if model.getNSols() == 0 or status == "infeasible":
-        raise miqp.Infeasible(f"SCIP found no assignment ({status})")
+        return f"SCIP found no assignment ({status})"
     best = model.getBestSol()
     chosen = [(i, k, o) for (i, k, o), var in x.items() if model.getSolVal(best, var) > 0.5]
     layout = chosen[0][0]
     shifts = tuple(problem.shift_options[o] for _, k, o in sorted(chosen, key=lambda c: c[1]))
     z = d * np.array([model.getSolVal(best, v) for v in w])
-    assignment = Assignment(layout, shifts)
-    elapsed = time.perf_counter() - t0
-    solution = _solution(problem, assignment, z, elapsed, status)
-    objective = float(model.getObjVal())
-    certificate = miqp.Certificate(
-        candidates=len(problem.assignments()),
-        solved=int(model.getNNodes()),
-        infeasible=0,
-        pruned=0,
-        best_objective=objective,
-        runner_up_objective=math.inf,
-        smallest_pruned_bound=math.inf,
+    return (
+        Assignment(layout, shifts),
+        z,
+        time.perf_counter() - t0,
+        status,
+        float(model.getObjVal()),
+        int(model.getNNodes()),
     )
-    return assignment, solution, certificate
 
 
 def _polygon_box(problem: CycleMiqp) -> tuple[tuple[float, float], tuple[float, float]]:
