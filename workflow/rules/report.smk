@@ -5,6 +5,7 @@
 rule tables:
     input:
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=pm_trials(PM_EPOCHS),
     output:
         table5=report(
@@ -32,6 +33,7 @@ rule tables:
 rule fig7_fig8:
     input:
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=all_pm_trials(),
     output:
         fig7=report(f"{OUT}/figures/fig7.png", category="Walking", caption="../report/fig7.rst"),
@@ -103,6 +105,7 @@ rule report:
         dataset=rules.clean_dataset.output.summary,
         metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
         cm=rules.walk_cm_trials.output.walks,
+        cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=all_pm_trials(),
         heldout_cm=heldout("cm"),
         heldout_pm=heldout("pm"),
