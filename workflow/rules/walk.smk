@@ -34,6 +34,9 @@ rule walk_cm_scip_trials:
     benchmark:
         f"{OUT}/benchmarks/walks/cm_scip_trials.tsv"
     threads: 1
+    resources:
+        mem_mb=SMALL_MB,  # SCIP's child process: 80 MB beside the walk's 117 MB
+        runtime=10 + 10 * len(SCIP_TRIALS),  # 15-60 s a cycle, 3-4 cycles a walk
     params:
         **SCIP_WALK_PARAMS,
         method="cm",
