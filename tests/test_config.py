@@ -51,6 +51,15 @@ def test_paper_profile_sets_the_papers_protocol() -> None:
     assert paper.train.random_state == 1 and paper.datagen.runs == 400
 
 
+def test_paper1_profile_is_the_paper_profile_with_one_repeat() -> None:
+    paper, one = compose(profile="paper"), compose(profile="paper1")
+    assert (one.exp, one.profile, one.train.n_repeats) == ("paper1", "paper1", 1)
+    assert paper.train.n_repeats == 240
+    for group in ("robot", "planner", "sim", "datagen", "eval", "report"):
+        assert getattr(one, group) == getattr(paper, group), group
+    assert one.train == dataclasses.replace(paper.train, n_repeats=1)
+
+
 def test_overrides_apply_with_types() -> None:
     c = compose(["train.epochs=[100,500]", "datagen.runs=50", "planner.qp.zmp_margin=0.02"])
     assert c.train.epochs == (100, 500) and c.datagen.runs == 50
