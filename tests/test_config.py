@@ -283,3 +283,13 @@ def test_walk_options_read_values_as_overrides_do() -> None:
         with pytest.raises(ConfigError) as info:
             parse_args(args)
         assert str(info.value).startswith(text) and "\n" not in str(info.value)
+
+
+def test_the_scip_trials_setup_replaces_the_solver_and_the_trial_count() -> None:
+    cfg = compose()
+    setup = eval_setup(cfg, miqp_solver="scip", trials=cfg.eval.scip_trials)
+    assert setup.planner.miqp.solver == "scip" and setup.eval.trials == cfg.eval.scip_trials
+    assert setup.planner.gait == cfg.planner.gait and setup.eval.seed == cfg.eval.seed
+    assert eval_setup(cfg) == EvalSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval, cfg.datagen)
+    with pytest.raises(ConfigError, match=r"planner\.miqp\.solver.*'enumerate'.*'scip'"):
+        compose(["planner.miqp.solver=gurobi"])

@@ -372,13 +372,16 @@ class EvalSetup:
         return self
 
 
-def eval_setup(cfg: Config, miqp_solver: str | None = None) -> EvalSetup:
-    """The evaluation part of ``cfg``, its planner's MIQP solver replaced if given."""
-    planner = cfg.planner
+def eval_setup(cfg: Config, miqp_solver: str | None = None, trials: int | None = None) -> EvalSetup:
+    """The evaluation part of ``cfg``, its planner's MIQP solver and ``eval.trials`` replaced
+    where given (the CM trials under SCIP: the first ``eval.scip_trials`` trials)."""
+    planner, ev = cfg.planner, cfg.eval
     if miqp_solver is not None:
         miqp = dataclasses.replace(planner.miqp, solver=miqp_solver)
         planner = dataclasses.replace(planner, miqp=miqp)
-    return EvalSetup(cfg.robot, planner, cfg.sim, cfg.eval, cfg.datagen)
+    if trials is not None:
+        ev = dataclasses.replace(ev, trials=trials)
+    return EvalSetup(cfg.robot, planner, cfg.sim, ev, cfg.datagen)
 
 
 def nearest_milestone(milestones: Sequence[int], epochs: int) -> int:

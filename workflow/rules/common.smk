@@ -161,7 +161,14 @@ PM_EPOCHS = nearest_milestone(EPOCHS, CFG.eval.epochs)  # Table 5's and the held
 WALK_PARAMS = {"setup": to_dict(eval_setup(CFG)), "backend": CFG.train.backend}
 # CM's first trials again, each cycle's MIQP solved by SCIP (planner.miqp.solver=scip).
 SCIP_TRIALS = range(1, CFG.eval.scip_trials + 1)
-SCIP_WALK_PARAMS = {**WALK_PARAMS, "setup": to_dict(eval_setup(CFG, miqp_solver="scip"))}
+SCIP_WALK_PARAMS = (
+    {
+        **WALK_PARAMS,
+        "setup": to_dict(eval_setup(CFG, miqp_solver="scip", trials=CFG.eval.scip_trials)),
+    }
+    if SCIP_TRIALS
+    else WALK_PARAMS
+)
 
 
 def pm_trials(epochs):
