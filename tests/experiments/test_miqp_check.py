@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from paperrepro.config import compose, walk_setup
+from paperrepro.config import compose, eval_setup, walk_setup
+from paperrepro.experiments.evaluation import run_walks
 from paperrepro.experiments.miqp_check import cross_check, record_cycles
 from paperrepro.planning.planner import CrawlPlanner
 from paperrepro.robot.stance import Robot
@@ -74,3 +75,14 @@ def test_a_scip_planned_cycle_walks_like_the_enumerations() -> None:
     assert scip.certificate.best_objective == pytest.approx(
         enum.certificate.best_objective, rel=RTOL
     )
+
+
+def test_cms_trials_walk_under_scip_as_the_workflow_runs_them(tmp_path) -> None:
+    """The walk rule's setup: eval.scip_trials trials, the planner's MIQP solver SCIP."""
+    cfg = compose(["eval.scip_trials=1", "eval.time_limit=4.0", *SMALL], profile="tiny")
+    urdf = tmp_path / "robot.urdf"
+    write_urdf(cfg.robot, urdf)
+    setup = eval_setup(cfg, miqp_solver="scip", trials=cfg.eval.scip_trials)
+    (summary,) = run_walks(setup, "cm", "trials", urdf, [tmp_path / "trial1.npz"])
+    assert summary.cycles >= 1 and summary.method == "cm"
+    assert summary.plan_ms_median > 100.0  # a SCIP solve, not the enumeration's milliseconds

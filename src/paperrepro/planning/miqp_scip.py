@@ -24,9 +24,12 @@ cross-check test compares its objective with the enumeration's.
 from __future__ import annotations
 
 import math
-import multiprocessing
+import pickle
+import subprocess
+import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -84,17 +87,33 @@ def _rows(model, w, A: sp.csr_matrix, rhs: np.ndarray, sense: str, extra=None) -
 def solve(problem: CycleMiqp, *, time_limit_s: float = 600.0):
     """Solve ``problem`` with SCIP: ``(assignment, ComSolution, Certificate)``.
 
-    SCIP runs in a fresh child process per solve: PySCIPOpt corrupts the heap after many
-    models are built and freed in one process (PySCIPOpt issue 985; seen here as "double free
-    or corruption" in a walk's third cycle), and a child's heap dies with it. The spawn costs
-    about a second, small beside SCIP's tens of seconds; ``ComSolution.solve_time_s`` is
+    SCIP runs in a fresh Python process per solve (``python -m`` this module). PySCIPOpt is
+    known to corrupt the heap over many models in one process (its issue 985), and SCIP
+    aborted here with a corrupted heap before two of its heuristics were turned off: a
+    child's heap dies with the child. Starting it costs about a second (its imports), small
+    beside SCIP's seconds; ``ComSolution.solve_time_s`` is
     SCIP's own, the planner's times include the spawn. The certificate's ``solved`` is SCIP's
     branch-and-bound node count. Raises :class:`~paperrepro.planning.miqp.Infeasible` when
     SCIP proves the MIQP infeasible or finds no solution within ``time_limit_s``.
     """
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
-        outcome = pool.submit(_solve_here, problem, time_limit_s).result()
+    with tempfile.TemporaryDirectory() as tmp:
+        job, result = Path(tmp) / "problem.pkl", Path(tmp) / "result.pkl"
+        job.write_bytes(pickle.dumps((problem, time_limit_s)))
+        # A module run, not multiprocessing: a spawned child would re-run the caller's main
+        # module (a Snakemake script, say). SCIP's messages go to this process's stderr.
+        child = subprocess.run(
+            [sys.executable, "-m", __name__, str(job), str(result)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        sys.stderr.write(child.stdout + child.stderr)
+        if child.returncode != 0 or not result.exists():
+            raise RuntimeError(
+                f"SCIP's process ended with status {child.returncode}: expected a solution "
+                "or a reason (its messages are above, on stderr)"
+            )
+        outcome = pickle.loads(result.read_bytes())
     if isinstance(outcome, str):
         raise miqp.Infeasible(outcome)
     assignment, z, seconds, status, objective, nodes = outcome
@@ -289,3 +308,8 @@ def _solution(problem: CycleMiqp, a: Assignment, z: np.ndarray, elapsed: float, 
         iterations=-1,
         primal_residual=primal,
     )
+
+
+if __name__ == "__main__":  # a child of solve(): problem in, outcome out, as pickles
+    _problem, _limit = pickle.loads(Path(sys.argv[1]).read_bytes())
+    Path(sys.argv[2]).write_bytes(pickle.dumps(_solve_here(_problem, _limit)))
