@@ -380,8 +380,9 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
             f"{fmt(ds.get('floor_first_rmse_rad'))}, later cycles "
             f"{fmt(ds.get('floor_later_rmse_rad'))}; the other runs' mean trajectory "
             f"{fmt(ds.get('floor_mean_trajectory_rmse_rad'))}). Where cycles with the same "
-            "(S, G) have different targets no model of (S, G) can do much better, so a "
-            "held-out RMSE near this is the data's limit, not the training's."
+            "(S, G) have different targets no model of (S, G) can do much better; where the "
+            "targets jump (the MIQP switching leg orders), five neighbours smear the jump "
+            "and a model that places it better can beat this estimate."
         )
     by_order = dict(ds.get("floor_by_leg_order_rmse_rad", {}))
     counts = dict(ds.get("cycles_by_leg_order", {}))
@@ -389,7 +390,9 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
         rows = [[k, fmt(counts.get(k)), fmt(v)] for k, v in by_order.items()]
         floor += (
             "\n\n"
-            + markdown_table(["leg order of G - S", "cycles", "floor RMSE (rad)"], rows).rstrip()
+            + markdown_table(
+                ["leg order the MIQP chose", "cycles", "floor RMSE (rad)"], rows
+            ).rstrip()
         )
     assignments = dict(ds.get("assignments", {}))
     total = sum(assignments.values())
