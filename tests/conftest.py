@@ -85,6 +85,13 @@ def copy_checkout(dest: Path) -> Path:
     return dest
 
 
+@pytest.fixture(scope="session")
+def checkout_copier():
+    """:func:`copy_checkout`, for test modules (``from conftest import`` may find another
+    directory's conftest when the whole suite is collected)."""
+    return copy_checkout
+
+
 def run_checkout(checkout: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """The real ``snakemake`` in a copied checkout: its Snakefile, the checkout as working
     directory, and its own ``src`` first on PYTHONPATH (so its package code is what runs)."""

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import REPO, copy_checkout
 
 from paperrepro.config import compose
 from paperrepro.experiments.datagen import run_chunks
 
 pytestmark = [pytest.mark.cluster, pytest.mark.slow]
 
+REPO = Path(__file__).resolve().parents[1]
 CLUSTER_SCRIPT = REPO / "tools" / "slurm_cluster.sh"
 PROFILE = REPO / "profiles" / "slurm"
 BUDGET_S = 600  # s: the cluster's start, the SLURM run and the comparison
@@ -119,13 +119,13 @@ def _group_args() -> list[str]:
 
 
 def test_tiny_profile_on_slurm_matches_the_local_run(
-    tiny_checkout: Path, cluster: tuple[Path, float], tmp_path: Path
+    tiny_checkout: Path, cluster: tuple[Path, float], tmp_path: Path, checkout_copier
 ) -> None:
     # tiny_checkout (the local run) is session-scoped, so it is made before the cluster starts.
     local = tiny_checkout / "results" / "tiny"
     directory, started = cluster
 
-    checkout = copy_checkout(tmp_path / "checkout")
+    checkout = checkout_copier(tmp_path / "checkout")
     shutil.copytree(PROFILE, checkout / "profiles" / "slurm")
     env = {
         **os.environ,
