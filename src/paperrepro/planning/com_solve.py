@@ -27,7 +27,7 @@ from paperrepro.planning.com_qp import (
 from paperrepro.planning.com_structure import readonly
 from paperrepro.planning.quintic import N_COEFFS
 
-__all__ = ["PRIMAL_RESIDUAL_MAX", "solve_com"]
+__all__ = ["PRIMAL_RESIDUAL_MAX", "solution_of", "solve_com"]
 
 #: Largest primal residual (equality mismatch or ZMP row excess, in the rows' units: m, m/s,
 #: m/s^2) accepted of a solution PIQP reports as solved.
@@ -58,6 +58,15 @@ def solve_com(qp: ComQp) -> ComSolution:
             f"PIQP reported {run.status} but the solution violates the constraints: primal "
             f"residual {primal:.3g} (expected <= {PRIMAL_RESIDUAL_MAX:g})"
         )
+    return solution_of(qp, z, elapsed, run.status, run.iterations, float(primal))
+
+
+def solution_of(
+    qp: ComQp, z: np.ndarray, elapsed: float, status: str, iterations: int, primal: float
+) -> ComSolution:
+    """The :class:`ComSolution` of ``qp`` for the decision vector ``z`` (``12 n_seg``), found
+    in ``elapsed`` s by a solver reporting ``status`` after ``iterations``, with its primal
+    residual."""
     structure = qp.structure
     n = structure.n_segments
     coeffs = z.reshape(2, n, N_COEFFS).transpose(1, 0, 2)
@@ -68,12 +77,12 @@ def solve_com(qp: ComQp) -> ComSolution:
         cost=float(0.5 * z @ (structure.P @ z)),
         zmp_min_margin=float(np.min(qp.zmp_distances(z))),
         solve_time_s=elapsed,
-        status=run.status,
+        status=status,
         margin=qp.margin,
         com_height_m=structure.com_height_m,
         gravity=structure.gravity,
         samples_per_segment=structure.samples_per_segment,
         continuity_residual=float(np.max(np.abs(cont))) if cont.size else 0.0,
-        iterations=run.iterations,
-        primal_residual=float(primal),
+        iterations=iterations,
+        primal_residual=primal,
     )

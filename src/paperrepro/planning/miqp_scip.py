@@ -35,8 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from paperrepro.planning import miqp
-from paperrepro.planning.com_qp import ComSolution
-from paperrepro.planning.com_structure import readonly
+from paperrepro.planning.com_solve import solution_of
 from paperrepro.planning.cycle_miqp import Assignment, CycleMiqp
 from paperrepro.planning.quintic import N_COEFFS
 
@@ -286,28 +285,11 @@ def _segment_rows(problem: CycleMiqp, j: int, H: np.ndarray):
 
 
 def _solution(problem: CycleMiqp, a: Assignment, z: np.ndarray, elapsed: float, status: str):
-    s = problem.structure
     qp = problem.qp(a)
-    n = s.n_segments
     A, b = qp.equalities()
     G, h = qp.zmp_inequalities()
     primal = max(float(np.max(np.abs(A @ z - b))), float(np.max(G @ z - h, initial=0.0)))
-    cont = s.A_continuity @ z
-    return ComSolution(
-        coeffs=readonly(z.reshape(2, n, N_COEFFS).transpose(1, 0, 2)),
-        durations=readonly(np.asarray(s.durations)),
-        cost=float(0.5 * z @ (s.P @ z)),
-        zmp_min_margin=float(np.min(qp.zmp_distances(z))),
-        solve_time_s=elapsed,
-        status=f"SCIP_{status.upper()}",
-        margin=qp.margin,
-        com_height_m=s.com_height_m,
-        gravity=s.gravity,
-        samples_per_segment=s.samples_per_segment,
-        continuity_residual=float(np.max(np.abs(cont))) if cont.size else 0.0,
-        iterations=-1,
-        primal_residual=primal,
-    )
+    return solution_of(qp, z, elapsed, f"SCIP_{status.upper()}", -1, primal)
 
 
 if __name__ == "__main__":  # a child of solve(): problem in, outcome out, as pickles
