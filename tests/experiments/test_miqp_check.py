@@ -38,8 +38,7 @@ def test_scip_finds_the_enumerations_optimum_on_twenty_recorded_cycles(tmp_path)
     for problem in problems[:20]:
         check = cross_check(planner, problem)
         assert check.relative_gap <= RTOL, check
-        # The same assignment, or a tie within the tolerance.
-        assert check.scip_label == check.enumeration_label or check.relative_gap <= RTOL
+        assert check.scip_label == check.enumeration_label, check
     assert len(problems[0].assignments()) == 6
 
 

@@ -89,8 +89,8 @@ def solve(problem: CycleMiqp, *, time_limit_s: float = 600.0):
     SCIP runs in a fresh Python process per solve (``python -m`` this module). PySCIPOpt is
     known to corrupt the heap over many models in one process (its issue 985), and SCIP
     aborted here with a corrupted heap before two of its heuristics were turned off: a
-    child's heap dies with the child. Starting it costs about a second (its imports), small
-    beside SCIP's seconds; ``ComSolution.solve_time_s`` is
+    child's heap dies with the child. Starting it cost 0.4 s (its imports), small beside
+    SCIP's seconds; ``ComSolution.solve_time_s`` is
     SCIP's own, the planner's times include the spawn. The certificate's ``solved`` is SCIP's
     branch-and-bound node count. Raises :class:`~paperrepro.planning.miqp.Infeasible` when
     SCIP proves the MIQP infeasible or finds no solution within ``time_limit_s``.
