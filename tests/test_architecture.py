@@ -28,6 +28,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "paperrepro"
 FLOORS = {
     "__init__": 0,
     "io": 0,
+    "jobs": 0,
     "paper": 0,
     "config": 0,
     "robot": 1,

@@ -24,6 +24,7 @@ import yaml
 
 from paperrepro.config import compose
 from paperrepro.experiments.datagen import run_chunks
+from paperrepro.jobs import fold_chunks
 
 pytestmark = [pytest.mark.cluster, pytest.mark.slow]
 
@@ -38,17 +39,20 @@ COMPARE_S = 60
 # of them share SLURM jobs than under the profile's groups alone. A group job runs its jobs one
 # after another: the set-up, three runs and the dataset in one, the twelve joints' training
 # in two, one per CPU of the node.
-TINY = compose(profile="tiny").datagen
+TINY = compose(profile="tiny")
 TEST_GROUPS = {
     "resolved_config": "prepare",
     "robot": "prepare",
     **{
         f"generate_runs_{c.start}_{c.stop - 1}": "prepare"
-        for c in run_chunks(TINY.runs, TINY.runs_per_job)
+        for c in run_chunks(TINY.datagen.runs, TINY.datagen.runs_per_job)
     },
     "clean_dataset": "prepare",
     "fig3": "prepare",
-    "train_joint": "train",
+    **{
+        f"train_joint_{c.start}_{c.stop - 1}": "train"
+        for c in fold_chunks(TINY.train.n_splits * TINY.train.n_repeats, TINY.train.folds_per_job)
+    },
 }
 TEST_GROUP_COMPONENTS = {"prepare": 2, "train": 6}
 

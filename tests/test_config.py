@@ -118,6 +118,10 @@ def test_group_override_picks_printed_mounting_reading() -> None:
         (["datagen.min_distance=2"], None, ["datagen.min_distance=2.0", "max_distance=1.25"]),
         (["eval.fall_height=0.2"], None, ["eval.fall_height=0.2", "hip_height=0.15"]),
         (["planner.miqp.stride_fractions=[]"], None, ["stride_fractions=[]", "one stride"]),
+        # 4 folds in jobs of 3: a job of one fold would round otherwise
+        (["train.folds_per_job=3"], None, ["train.folds_per_job=3", "a job of one fold of the 4"]),
+        (["train.folds_per_job=1"], None, ["train.folds_per_job=1", "[2, 100000] or null"]),
+        (["train.checkpoint_minutes=0"], None, ["checkpoint_minutes=0", "(0, 10000] or null"]),
     ],
 )
 def test_bad_input_is_one_line_naming_key_and_accepted(overrides, profile, must_contain) -> None:

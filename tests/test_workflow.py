@@ -142,7 +142,7 @@ def test_tiny_profile_trains_every_joint_through_both_milestones(tiny_results: P
         assert len(metrics["folds"]) == 4
     model = keras.saving.load_model(out / "epochs4" / "fold0.keras")
     assert model.count_params() == 12656
-    log = (tiny_results / "logs" / "train" / "joint4_epochs4.log").read_text()
+    log = (tiny_results / "logs" / "train" / "joint4_epochs4_folds0-3.log").read_text()
     assert "epoch 4/4 train loss" in log
 
 
@@ -212,14 +212,15 @@ def test_outputs_keep_the_umask(tiny_results: Path) -> None:
         assert stat.S_IMODE((tiny_results / name).stat().st_mode) == expected, name
 
 
-def dry_run_reasons(checkout_cli, checkout: Path) -> dict[str, set[str]]:
+def dry_run_reasons(checkout_cli, checkout: Path, *config: str) -> dict[str, set[str]]:
     """A dry run's closing ``Reasons:`` section: reason (``params have changed since last
     execution``, ``input files updated by another job``, ...) -> the rules it names.
+    ``config``: more ``--config`` items than ``profile=tiny``.
 
     (``snakemake --list-changes params`` cannot say this in Snakemake 9.27: it names one
     output of every job that has recorded params, changed or not.)
     """
-    run = checkout_cli(checkout, "-n", "all", "--config", "profile=tiny")
+    run = checkout_cli(checkout, "-n", "all", "--config", "profile=tiny", *config)
     assert run.returncode == 0, run.stderr[-2000:]
     out = run.stdout + run.stderr
     if "Nothing to be done" in out:
@@ -261,13 +262,15 @@ def test_a_moved_checkout_reruns_nothing_and_a_code_change_reruns_what_runs_it(
     slices = {"generate_runs_0_1", "generate_runs_2_2"}  # tiny: runs_per_job 2 of 3 runs
     assert slices | {"walk_cm_trials", "walk_heldout"} <= planning[PARAMS], planning
     rerun = set().union(*planning.values())
-    assert {"train_joint", "walk_pm_trials", "tables", "report"} <= rerun, planning
+    assert {"train_joint_0_3", "gather_joint", "walk_pm_trials", "report"} <= rerun, planning
     assert not rerun & {"resolved_config", "robot"}, planning
     figures = edited("report/figures.py")
     assert figures[PARAMS] == {"fig3", "fig6", "fig7_fig8", "fig9"}, figures
     assert set().union(*figures.values()) == {"fig3", "fig6", "fig7_fig8", "fig9", "report", "all"}
     trainer = edited("learning/trainer.py")
-    assert trainer[PARAMS] == {"train_joint"}, trainer
+    # The tiny profile's one chunk of 4 folds; gathering reruns for its updated inputs.
+    assert trainer[PARAMS] == {"train_joint_0_3"}, trainer
+    assert "gather_joint" in set().union(*trainer.values()), trainer
     assert dry_run_reasons(checkout_cli, moved) == {}
 
 
@@ -326,15 +329,46 @@ def test_deleted_model_and_metrics_files_are_regenerated(
     metrics.unlink()
     dry = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
     assert dry.returncode == 0, dry.stderr[-2000:]
-    assert re.search(r"^train_joint\s+2$", dry.stdout, re.MULTILINE), dry.stdout
+    # joint 0's chunk is trained again (and gathered); joint 1's chunks are only gathered.
+    assert re.search(r"^train_joint_0_3\s+1$", dry.stdout, re.MULTILINE), dry.stdout
+    assert re.search(r"^gather_joint\s+2$", dry.stdout, re.MULTILINE), dry.stdout
     for wildcards in ("joint=0, epochs=4", "joint=1, epochs=4"):
         assert wildcards in dry.stdout
     run = checkout_cli(work, "-c2", "all", "--config", "profile=tiny", timeout=1800)
     assert run.returncode == 0, run.stderr[-4000:]
     assert fold.is_file()
     after = json.loads(metrics.read_text())
-    assert {k: v for k, v in after.items() if k not in TIMING_KEYS} == {
-        k: v for k, v in before.items() if k not in TIMING_KEYS
-    }
+
+    def untimed(record: dict) -> dict:
+        kept = {k: v for k, v in record.items() if k not in TIMING_KEYS}
+        kept["chunks"] = [chunk["folds"] for chunk in record["chunks"]]
+        return kept
+
+    assert untimed(after) == untimed(before)
     again = checkout_cli(work, "-n", "all", "--config", "profile=tiny")
     assert "Nothing to be done" in again.stdout + again.stderr
+
+
+def test_a_final_model_trains_in_jobs_of_its_own_and_the_folds_stay(
+    checkout_cli, tiny_checkout: Path, tmp_path: Path
+) -> None:
+    import json
+
+    work = tmp_path / "work"
+    shutil.copytree(tiny_checkout, work, symlinks=True)
+    final = "overrides=train.final_model=true eval.fold_rule=all"
+    reasons = dry_run_reasons(checkout_cli, work, final)
+    rerun = set().union(*reasons.values())
+    assert {"train_final", "gather_joint", "walk_pm_trials"} <= rerun, reasons
+    assert "train_joint_0_3" not in rerun, reasons  # the folds do not depend on it
+    models = work / "results" / "tiny" / "models" / "joint3"
+    folds = {p: p.read_bytes() for p in models.glob("epochs*/fold*.keras")}
+    target = "results/tiny/models/joint3/epochs4/metrics.json"
+    run = checkout_cli(work, "-c2", "--config", "profile=tiny", final, "--", target)
+    assert run.returncode == 0, run.stderr[-4000:]
+    metrics = json.loads((models / "epochs4" / "metrics.json").read_text())
+    assert metrics["final"]["member"] == 4 and metrics["final"]["train_samples"] > 0
+    assert (models / "epochs4" / "final.keras").is_file()
+    assert {p: p.read_bytes() for p in models.glob("epochs*/fold*.keras")} == folds
+    log = (work / "results" / "tiny" / "logs" / "train" / "joint3_epochs4_final.log").read_text()
+    assert "final model (member 4): epoch 4/4" in log

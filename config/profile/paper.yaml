@@ -6,5 +6,6 @@ train:
   epochs: [100, 500, 1000, 2500, 5000, 7500, 10000]
   batch_size: 1
   n_repeats: 240
+  folds_per_job: 16            # 60 training jobs per joint and milestone, for a cluster
 eval:
   scip_trials: 5              # every CM trial also under SCIP (Table 5, Fig. 8)

@@ -8,3 +8,6 @@ n_repeats: 1
 random_state: 1               # paper: 1
 seed: 0
 final_model: false            # also fit each joint on every cycle (final.keras); eval.fold_rule=all needs it
+# How the work is cut into jobs; neither changes a weight (tests/learning/test_trainer.py).
+folds_per_job: null           # folds per training job (null: a joint's all); the paper profile: 16
+checkpoint_minutes: 10        # a job saves its state this often inside a milestone (null: never)

@@ -35,16 +35,19 @@ default-resources:
   mem_mb: 1000
   runtime: 30                 # minutes
 
-# Per-rule changes, e.g. a longer partition for the paper's training (its longest jobs, 2500
-# epochs each from milestone 2500 on, ask for about 32 h):
+# Per-rule changes, e.g. another partition for the training jobs. The paper profile's are 60
+# rules of 16 folds each, train_joint_0_15 to train_joint_944_959 (`snakemake --list-rules`);
+# the longest ask for 42 min (2500 epochs of 16 folds), and each saves its state every
+# train.checkpoint_minutes, so a preempted or timed-out job resumes where it was (retries).
 # set-resources:
-#   train_joint:
+#   train_joint_0_15:
 #     slurm_partition: "long"
 
 # Small jobs share a SLURM job: a SLURM job costs about 10 s to start (inside a group, about 5 s
 # a job). The runs need no group: each job already walks datagen.runs_per_job of them (10: 40
-# jobs of about 3 min for the paper). Training and walks stay one SLURM job each: hours each
-# for the paper, and every milestone is a checkpoint.
+# jobs of about 3 min for the paper). Training and walks stay one SLURM job each: up to 42 min
+# each for the paper, checkpointed inside. Gathering a joint's chunks is a local rule: it runs
+# here, in seconds, not as a SLURM job.
 groups:
   - resolved_config=setup
   - robot=setup

@@ -22,6 +22,7 @@ import functools
 import itertools
 import math
 import os
+import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -42,6 +43,7 @@ from pydantic.dataclasses import dataclass
 from pydantic.fields import FieldInfo
 
 from paperrepro.io import write_text
+from paperrepro.jobs import fold_chunks
 from paperrepro.paper import SAMPLES_PER_ITERATION
 
 T = TypeVar("T")
@@ -247,6 +249,20 @@ class TrainConfig:
     random_state: Seed = Field(description="RepeatedKFold seed (paper: 1)")
     seed: Seed = Field(description="weight initialisation and shuffle seed")
     final_model: Flag = Field(description="also fit one model per joint on every cycle")
+    # How the work is cut into jobs, not what it computes (EXECUTION_KEYS): a chunk of folds
+    # trains as its own job, and a job saves its state every checkpoint_minutes.
+    folds_per_job: Integer | None = Field(
+        ge=2,
+        le=100000,
+        description="folds of one joint one training job trains (null: all of them; changes "
+        "no weight)",
+    )
+    checkpoint_minutes: Number | None = Field(
+        gt=0.0,
+        le=10000.0,
+        description="minutes between a training job's saved states inside a milestone, to "
+        "resume a killed job (null: none)",
+    )
 
 
 # Algorithm 1's stop test as printed (steps 2 and 5: the S read before the cycle) or on a
@@ -483,6 +499,14 @@ def _check_relations(cfg: Config | WalkSetup | EvalSetup) -> None:
                 f"eval.fold={cfg.eval.fold}: expected a fold below train.n_splits * "
                 f"train.n_repeats = {folds}"
             )
+        chunks = fold_chunks(folds, train.folds_per_job)
+        if len(chunks) > 1 and min(len(c) for c in chunks) < 2:
+            # One member trains through another XLA program, which rounds otherwise.
+            raise ConfigError(
+                f"train.folds_per_job={train.folds_per_job}: it leaves a job of one fold of the "
+                f"{folds} (train.n_splits * train.n_repeats); expected a value leaving at least "
+                "2 folds in every job (or null: all in one)"
+            )
         if cfg.eval.fold_rule == "all" and not train.final_model:
             raise ConfigError(
                 "eval.fold_rule=all: expected train.final_model=true, which fits the model "
@@ -525,6 +549,10 @@ def _describe(tp: Any, metadata: Sequence[Any] = ()) -> str:
         extra = getattr(item, "json_schema_extra", None)
         if isinstance(extra, dict) and "expected" in extra:
             return str(extra["expected"])
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(options) == 1:  # X | None: the field's bounds are X's
+            return f"{_describe(options[0], meta)} or null"
     if typing.get_origin(tp) is tuple:
         args = typing.get_args(tp)
         n = None if Ellipsis in args else len(args)
@@ -792,6 +820,23 @@ def config_yaml(cfg: Config) -> str:
     return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=None)
 
 
+# Keys that say how the work is cut into jobs, not what it computes: no output but timings
+# depends on them (tests of each: runs per job in tests/experiments/test_datagen.py and
+# tests/test_workflow.py, folds per job and checkpoints in tests/learning/test_trainer.py).
+EXECUTION_KEYS = ("datagen.runs_per_job", "train.folds_per_job", "train.checkpoint_minutes")
+
+
+def results_config(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A resolved config (as :func:`to_dict` or a saved ``config.yaml`` gives it) without
+    :data:`EXECUTION_KEYS`: what two runs must share to compute the same outputs."""
+    kept = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+    for key in EXECUTION_KEYS:
+        group, name = key.split(".")
+        if isinstance(kept.get(group), dict):
+            kept[group].pop(name, None)
+    return kept
+
+
 def save_config(cfg: Config, path: str | os.PathLike[str]) -> None:
     """Write the resolved config to ``path`` atomically."""
     write_text(path, config_yaml(cfg))
@@ -807,6 +852,7 @@ def load_config(path: str | os.PathLike[str]) -> Config:
 
 
 __all__ = [
+    "EXECUTION_KEYS",
     "PD_TORQUE_MIN_HZ",
     "SCHEMA",
     "Config",
@@ -841,6 +887,7 @@ __all__ = [
     "load_config",
     "nearest_milestone",
     "override_value",
+    "results_config",
     "save_config",
     "schema_keys",
     "to_dict",

@@ -26,8 +26,10 @@ def test_tiny_profile_by_hand(python_m) -> None:
     assert figures["folds_per_joint"] == 4
     assert figures["member_steps"] == 12 * 192 == 2304
     assert figures["core_hours"] == pytest.approx(2304 * 17e-6 / 3600)
-    assert figures["training_jobs"] == 24  # 12 joints x milestones [2, 4]
-    assert figures["run_jobs"] == 3
+    assert figures["training_jobs"] == 24  # 12 joints x milestones [2, 4], one chunk each
+    assert (figures["chunks_per_joint"], figures["folds_per_job"]) == (1, 4)
+    assert figures["gather_jobs"] == 24
+    assert (figures["runs"], figures["run_jobs"]) == (3, 2)  # runs_per_job 2: slices of 2 and 1
     assert figures["walk_jobs"] == 5  # CM trials, PM trials at 2 milestones, 2 held-out sets
     assert figures["walks"] == 2 * 3 + 2 * 2  # 2 trials x (CM + 2 PM milestones), 2 pairs x 2
     assert "member-steps: 12 joints x 4 folds x 12 samples x 4 epochs = 2304\n" in run.stdout
@@ -40,8 +42,16 @@ def test_the_paper_profile_matches_the_readme(paperrepro) -> None:
     # 2508 cycles, 1881 training samples per fold, 960 folds, 10000 epochs, 12 joints.
     assert figures["member_steps"] == 12 * 960 * 1881 * 10000
     assert figures["core_hours"] == pytest.approx(216_691_200_000 * 17e-6 / 3600)
-    assert figures["training_jobs"] == 12 * 7
-    assert figures["run_jobs"] == 400
+    # train.folds_per_job 16: 60 chunks of each joint's 960 folds, a job each per milestone
+    assert figures["training_jobs"] == 12 * 7 * 60
+    assert (figures["chunks_per_joint"], figures["folds_per_job"]) == (60, 16)
+    assert figures["gather_jobs"] == 12 * 7
+    assert (figures["runs"], figures["run_jobs"]) == (400, 40)
+    assert figures["walk_jobs"] == 1 + 7 + 2 + 1  # CM, PM per milestone, held-out, SCIP
+    assert figures["walks"] == 5 * 8 + 2 * 20 + 5
+    assert "training: 5040 jobs (12 joints x 7 milestones x 60 chunks of at most 16 folds)" in (
+        run.stdout
+    )
 
 
 def test_given_cycles_and_rate(python_m) -> None:

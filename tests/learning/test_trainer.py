@@ -32,8 +32,8 @@ from paperrepro.learning import stacked as st
 from paperrepro.learning.dataset import DatasetError
 from paperrepro.learning.folds import fold_indices, member_seed, order_generator
 from paperrepro.learning.model import compile_table4, table4_model
-from paperrepro.learning.state import TrainingError
-from paperrepro.learning.trainer import load_joint, train_joint
+from paperrepro.learning.state import TrainingError, TrainingState
+from paperrepro.learning.trainer import load_joint, train_folds, train_joint
 
 JOINT = 5
 N_CYCLES = 26  # not a multiple of 4: the last 2 are trimmed, 18 train / 6 test per fold
@@ -50,6 +50,8 @@ def small_config(**changes) -> TrainConfig:
         random_state=1,
         seed=0,
         final_model=False,
+        folds_per_job=None,
+        checkpoint_minutes=None,
     )
     return dataclasses.replace(base, **changes)
 
@@ -86,8 +88,11 @@ def read_state(path: Path) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+CHUNK = "folds0-3"  # the one chunk of the 4 folds (train.folds_per_job null)
+
+
 def assert_same_state(a: Path, b: Path) -> None:
-    sa, sb = read_state(a / "state.npz"), read_state(b / "state.npz")
+    sa, sb = read_state(a / CHUNK / "state.npz"), read_state(b / CHUNK / "state.npz")
     assert sorted(sa) == sorted(sb)
     for key in sa:
         assert np.array_equal(sa[key], sb[key]), key
@@ -134,8 +139,16 @@ def four_epochs(tmp_path_factory, data) -> Path:
 
 def test_outputs_and_metrics(four_epochs: Path) -> None:
     names = sorted(p.name for p in four_epochs.iterdir())
-    assert names == [*(f"fold{f}.keras" for f in range(4)), "loss.csv", "metrics.json", "state.npz"]
+    assert names == [*(f"fold{f}.keras" for f in range(4)), CHUNK, "loss.csv", "metrics.json"]
+    assert sorted(p.name for p in (four_epochs / CHUNK).iterdir()) == ["metrics.json", "state.npz"]
     metrics = json.loads((four_epochs / "metrics.json").read_text())
+    assert metrics["chunks"] == [
+        {
+            "folds": [0, 3],
+            "wall_seconds": pytest.approx(metrics["wall_seconds"]),
+            "train_seconds": pytest.approx(metrics["train_seconds"]),
+        }
+    ]
     assert metrics["samples"] == N_CYCLES and metrics["samples_trimmed"] == 2
     assert (metrics["train_samples"], metrics["test_samples"]) == (18, 6)
     assert metrics["epochs"] == 4 and metrics["backend"] == "jax"
@@ -228,7 +241,7 @@ def test_resumed_equals_uninterrupted(tmp_path: Path, data, four_epochs: Path, c
     first, second = tmp_path / "epochs2", tmp_path / "epochs4"
     with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
         train_joint(*data, JOINT, cfg, 2, None, first)
-        metrics = train_joint(*data, JOINT, cfg, 4, first / "state.npz", second)
+        metrics = train_joint(*data, JOINT, cfg, 4, first, second)
     lines = progress_lines(caplog)
     assert metrics["epochs_resumed_from"] == 2 and metrics["epochs_trained"] == 2
     assert any("epoch 3/4" in line for line in lines) and not any("epoch 5" in s for s in lines)
@@ -317,7 +330,7 @@ def test_is_deterministic_and_seeded(tmp_path: Path, data, four_epochs: Path) ->
     train_joint(*data, JOINT, small_config(), 4, None, again)
     assert_same_state(again, four_epochs)
     train_joint(*data, JOINT, small_config(seed=1), 4, None, other)
-    a, b = read_state(other / "state.npz"), read_state(four_epochs / "state.npz")
+    a, b = (read_state(d / CHUNK / "state.npz") for d in (other, four_epochs))
     assert not np.array_equal(a["W3"], b["W3"])
 
 
@@ -369,14 +382,16 @@ def test_killed_job_leaves_no_outputs_and_rerun_matches(tmp_path: Path, four_epo
             proc.wait()
         proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
-    leftovers = sorted(p.name for p in out.iterdir()) if out.exists() else []
-    finals = {"metrics.json", "loss.csv", "state.npz", *(f"fold{f}.keras" for f in range(4))}
-    assert not finals & set(leftovers), leftovers
+    leftovers = sorted(str(p.relative_to(out)) for p in out.rglob("*")) if out.exists() else []
+    finals = {"metrics.json", "loss.csv", CHUNK, *(f"fold{f}.keras" for f in range(4))}
+    done = {f"{CHUNK}/state.npz", f"{CHUNK}/metrics.json", *finals - {CHUNK}}
+    assert not done & set(leftovers), leftovers
 
     rerun = run_python(KILLABLE.format(tests=tests, stall=False, out=str(out)))
     assert rerun.returncode == 0, rerun.stderr[-3000:]
     assert "finished" in rerun.stdout
     assert sorted(p.name for p in out.iterdir()) == sorted(finals)  # no temporary files left
+    assert sorted(p.name for p in (out / CHUNK).iterdir()) == ["metrics.json", "state.npz"]
     assert_same_state(out, four_epochs)
 
 
@@ -403,7 +418,7 @@ def test_saved_folds_load_in_a_fresh_process(tmp_path: Path, four_epochs: Path, 
     result = last_json(run.stdout)
     assert result == {"backend": backend, "iterations": [4 * 18] * 4}
 
-    state = read_state(four_epochs / "state.npz")
+    state = read_state(four_epochs / CHUNK / "state.npz")
     stacked = st.stacked_model(4)
     st.set_stacked_weights(stacked, state)
     want = st.predict_members(stacked, np.repeat(x[:, None], 4, axis=1))
@@ -441,18 +456,21 @@ def test_missing_corrupt_or_foreign_state_is_a_one_line_error(
     missing = tmp_path / "none" / "state.npz"
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(b"\x00" * 100)
+    state = four_epochs / CHUNK / "state.npz"
     cases = [
-        (missing, cfg, 6, "no such training state"),
-        (corrupt, cfg, 6, "not a readable training state"),
-        (four_epochs / "state.npz", dataclasses.replace(cfg, seed=9), 6, "seed="),
-        (four_epochs / "state.npz", cfg, 4, "expected fewer than the milestone 4"),
+        (missing, cfg, 6, range(4), "no such training state"),
+        (corrupt, cfg, 6, range(4), "not a readable training state"),
+        (state, dataclasses.replace(cfg, seed=9), 6, range(4), "seed="),
+        (state, cfg, 4, range(4), "expected fewer than the milestone 4"),
+        (state, cfg, 6, range(2), "expected folds 0-1 (train.folds_per_job changed?)"),
     ]
-    for path, config, milestone, text in cases:
+    out = tmp_path / "out" / CHUNK
+    for path, config, milestone, folds, text in cases:
         with pytest.raises(TrainingError) as info:
-            train_joint(*data, JOINT, config, milestone, path, tmp_path / "out")
+            train_folds(*data, JOINT, config, milestone, path, out, folds=folds)
         message = str(info.value)
         assert "\n" not in message and str(path) in message and text in message
-    assert not (tmp_path / "out" / "metrics.json").exists()
+    assert not (out / "metrics.json").exists()
 
 
 def test_progress_lines_come_every_minute_with_rate_and_time_left(monkeypatch, caplog) -> None:
@@ -460,7 +478,7 @@ def test_progress_lines_come_every_minute_with_rate_and_time_left(monkeypatch, c
 
     losses = np.full(4, 0.25)
     with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
-        report = trainer._progress(JOINT, slice(0, 4), 0, 100, 18)  # a line every 5 epochs
+        report = trainer._progress(JOINT, range(4), 0, 100, 18)  # a line every 5 epochs
         report(1, losses)
         assert progress_lines(caplog) == []  # epoch 1, less than a minute in
         monkeypatch.setattr(trainer, "PROGRESS_SECONDS", 0.0)
@@ -468,3 +486,139 @@ def test_progress_lines_come_every_minute_with_rate_and_time_left(monkeypatch, c
     (line,) = progress_lines(caplog)
     assert line.startswith(f"joint {JOINT} folds 0-3: epoch 2/100 train loss 2.5000e-01 rad^2 (")
     assert re.search(r"\(\d[\d,]* member-steps/s, (\d+h)?\d+m\d\ds left\)$", line), line
+
+
+def test_weights_do_not_depend_on_the_chunking(tmp_path: Path, data) -> None:
+    # The tiny profile's training (milestones 2 and 4, 4 folds) as one job per joint and
+    # milestone, and as two jobs of two folds each: the same weights, Adam state, Generator
+    # states, losses and per-fold metrics, bit for bit.
+    from paperrepro.config import compose
+
+    tiny = compose(["profile=tiny"]).train
+    runs = {}
+    for per_job in (None, 2):
+        cfg = dataclasses.replace(tiny, folds_per_job=per_job)
+        previous = None
+        for epochs in tiny.epochs:
+            out = tmp_path / f"per_job{per_job}" / f"epochs{epochs}"
+            metrics = train_joint(*data, JOINT, cfg, epochs, previous, out)
+            previous = out
+        runs[per_job] = (out, metrics)
+    (whole, m_whole), (split, m_split) = runs[None], runs[2]
+    assert sorted(p.name for p in split.iterdir()) == [
+        *(f"fold{f}.keras" for f in range(4)),
+        "folds0-1",
+        "folds2-3",
+        "loss.csv",
+        "metrics.json",
+    ]
+    assert [c["folds"] for c in m_split["chunks"]] == [[0, 1], [2, 3]]
+    assert m_split["folds"] == m_whole["folds"]
+    for key in ("test_rmse_rad", "train_mse_rad2", "epochs", "samples_used"):
+        assert m_split[key] == m_whole[key], key
+    assert (split / "loss.csv").read_text() == (whole / "loss.csv").read_text()
+    joined = TrainingState.join([TrainingState.load(split / n) for n in ("folds0-1", "folds2-3")])
+    alone = TrainingState.load(whole / CHUNK)
+    assert joined.rng_states == alone.rng_states and joined.iterations == alone.iterations
+    for field in ("weights", "momentum", "velocity"):
+        for name, value in getattr(alone, field).items():
+            assert np.array_equal(getattr(joined, field)[name], value), (field, name)
+    for f in range(4):
+        got, want = (keras.saving.load_model(d / f"fold{f}.keras") for d in (split, whole))
+        assert_same_member(got, want, f"fold {f}")
+
+
+CHECKPOINTED = """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from paperrepro.learning.backend import configure
+    configure("jax", 1)
+    import test_trainer as t
+    X, Y = t.small_dataset()
+
+    import logging
+
+    class Stall(logging.Handler):
+        def emit(self, record):
+            line = record.getMessage()
+            print(line, flush=True)
+            if {stall} and "checkpoint: folds 2-3 at epoch 30" in line:
+                time.sleep(600)  # stalls mid-milestone, in the second group, until killed
+
+    logging.getLogger("paperrepro").addHandler(Stall())
+    logging.getLogger("paperrepro").setLevel(logging.INFO)
+    cfg = t.small_config(checkpoint_minutes=1e-6)  # a checkpoint after every call
+    t.train_folds(X, Y[:, :, t.JOINT], t.JOINT, cfg, 60, None, {out!r}, max_members=2)
+    print("finished", flush=True)
+"""
+
+
+def test_a_job_killed_inside_a_milestone_resumes_from_its_checkpoint_exactly(
+    tmp_path: Path, data
+) -> None:
+    # Two groups of two folds, 60 epochs in calls of 10: killed (SIGKILL) in the second group
+    # just after its checkpoint at epoch 30, the rerun takes the first group's checkpoint at
+    # the milestone and the second's at epoch 30, and ends where an uninterrupted run ends.
+    out = tmp_path / "epochs60" / CHUNK
+    tests = str(Path(__file__).parent)
+    code = textwrap.dedent(CHECKPOINTED.format(tests=tests, stall=True, out=str(out)))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+    try:
+        seen: list[str] = []
+        deadline = time.monotonic() + 240
+        while not any("checkpoint: folds 2-3 at epoch 30" in line for line in seen):
+            assert time.monotonic() < deadline and proc.poll() is None, seen
+            with contextlib.suppress(queue.Empty):
+                seen.append(lines.get(timeout=1))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+    assert proc.returncode == -signal.SIGKILL
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint0-1.npz", "checkpoint2-3.npz"]
+    assert TrainingState.load(out / "checkpoint0-1.npz").epochs_done == 60
+    assert TrainingState.load(out / "checkpoint2-3.npz").epochs_done == 30
+
+    rerun = run_python(CHECKPOINTED.format(tests=tests, stall=False, out=str(out)))
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert "resuming folds 0-1 from checkpoint checkpoint0-1.npz at epoch 60" in rerun.stdout
+    assert "resuming folds 2-3 from checkpoint checkpoint2-3.npz at epoch 30" in rerun.stdout
+    # A progress line every 3 epochs: the first group trains no more, the second from 30.
+    assert "folds 0-1: epoch" not in rerun.stdout and "folds 2-3: epoch 3/60" not in rerun.stdout
+    assert "folds 2-3: epoch 33/60" in rerun.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "state.npz"]
+
+    whole = tmp_path / "whole" / CHUNK
+    train_folds(*data, JOINT, small_config(), 60, None, whole, max_members=2)
+    got, want = read_state(out / "state.npz"), read_state(whole / "state.npz")
+    assert sorted(got) == sorted(want)
+    for key in got:
+        assert np.array_equal(got[key], want[key]), key
+
+
+def test_a_stale_or_foreign_checkpoint_is_ignored(tmp_path: Path, data, caplog) -> None:
+    cfg = small_config(checkpoint_minutes=10.0)
+    out = tmp_path / "epochs4" / CHUNK
+    out.mkdir(parents=True)
+    other = tmp_path / "other" / CHUNK
+    train_folds(*data, JOINT, small_config(seed=3), 3, None, other)
+    (out / "checkpoint0-3.npz").write_bytes((other / "state.npz").read_bytes())
+    with caplog.at_level("INFO", logger="paperrepro.learning.trainer"):
+        train_folds(*data, JOINT, cfg, 4, None, out)
+    assert any(
+        "ignoring checkpoint checkpoint0-3.npz: it does not continue" in r.getMessage()
+        for r in caplog.records
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "state.npz"]
+    whole = tmp_path / "whole" / CHUNK
+    train_folds(*data, JOINT, small_config(), 4, None, whole)
+    assert np.array_equal(
+        read_state(out / "state.npz")["W3"], read_state(whole / "state.npz")["W3"]
+    )

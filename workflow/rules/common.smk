@@ -17,6 +17,7 @@ from paperrepro.config import (
     to_dict,
     walk_setup,
 )
+from paperrepro.jobs import chunk_name, fold_chunks
 from paperrepro.robot.model import N_JOINTS, N_LEGS
 
 try:
@@ -110,12 +111,32 @@ def code_hash(script):
 
 
 MODEL_DIR = f"{OUT}/models/joint{{joint}}/epochs{{epochs}}"
+FOLD_FILE = f"{MODEL_DIR}/fold{{fold}}.keras"
+# The training jobs of a joint and milestone: a chunk of train.folds_per_job folds each (all
+# folds in one by default), each with its state in a folder of its own.
+CHUNKS = fold_chunks(len(FOLDS), CFG.train.folds_per_job)
+
+
+def chunk_dir(chunk):
+    return f"{MODEL_DIR}/{chunk_name(chunk)}"
+
+
+# A training job's params: the train config but for how its work is cut into jobs (the
+# chunks are the rules themselves) and whether a final model is fitted (its own rule; the
+# folds do not depend on it). Params are a rerun trigger; the checkpoint interval changes no
+# weight, so it reaches the scripts through Snakemake's config instead, and changing it
+# reruns nothing.
+NOT_TRAIN_PARAMS = {"folds_per_job", "checkpoint_minutes", "final_model"}
+TRAIN_PARAMS = {k: v for k, v in to_dict(CFG.train).items() if k not in NOT_TRAIN_PARAMS}
+config["paperrepro_execution"] = {"checkpoint_minutes": CFG.train.checkpoint_minutes}
+
+
 # train.final_model: one more model per joint and milestone, on every cycle (fold_rule=all).
-FINAL_OUTPUTS = (
-    {"final": f"{MODEL_DIR}/final.keras", "final_state": f"{MODEL_DIR}/final_state.npz"}
-    if CFG.train.final_model
-    else {}
-)
+FINAL_FILES = {
+    "final": f"{MODEL_DIR}/final.keras",
+    "final_state": f"{MODEL_DIR}/final_state.npz",
+    "record": f"{MODEL_DIR}/final.json",
+}
 
 
 # Resources, sized from measurement: the benchmark files (wall s, max RSS MB) of the default
@@ -128,30 +149,45 @@ FINAL_OUTPUTS = (
 SMALL_MB = 1000  # the small rules' memory: at most 250 MB measured
 
 
-def train_mem_mb(wildcards, attempt):
-    """train_joint's memory (MB): 1.14 GB measured at 4 folds, 1.66 GB at 960."""
-    folds = len(FOLDS)
-    return (2000 + 2 * folds) * attempt
+def train_mem_mb(folds):
+    """A training job's memory (MB) for ``folds`` folds: 1.14 GB measured at 4, 1.66 GB at
+    960."""
+
+    def mem_mb(wildcards, attempt):
+        return (2000 + 2 * folds) * attempt
+
+    return mem_mb
 
 
-def train_runtime(wildcards, attempt):
-    """train_joint's minutes: its member-steps (apps/cost.py) at the measured rate, from the
-    paper's cycles per run, 1.5 times over, plus 10 min for compiling, evaluating and saving
-    (77 s measured with 960 folds)."""
-    steps = job_member_steps(CFG, expected_cycles(CFG), int(wildcards.epochs))
-    return (10 + math.ceil(1.5 * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
+def train_runtime(folds):
+    """A training job's minutes for ``folds`` folds: its member-steps (apps/cost.py) at the
+    measured rate, from the paper's cycles per run, 1.5 times over, plus 10 min for
+    compiling, evaluating and saving (77 s measured with 960 folds)."""
+
+    def runtime(wildcards, attempt):
+        epochs = int(wildcards.epochs)
+        steps = job_member_steps(CFG, expected_cycles(CFG), epochs, folds)
+        return (10 + math.ceil(1.5 * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
+
+    return runtime
 
 
-def previous_state(wildcards):
-    """train_joint: the state(s) saved at the milestone before this one, none for the first."""
+def previous_milestone(wildcards):
+    """The milestone before this job's, or None for the first."""
     k = EPOCHS.index(int(wildcards.epochs))
-    if k == 0:
-        return []
-    output = rules.train_joint.output
-    states = [output.state]
-    if CFG.train.final_model:
-        states.append(output.final_state)
-    return expand(states, joint=wildcards.joint, epochs=EPOCHS[k - 1])
+    return EPOCHS[k - 1] if k else None
+
+
+def previous_state(pattern):
+    """A training job's input: ``pattern`` (its state) at the milestone before, or none."""
+
+    def previous(wildcards):
+        epochs = previous_milestone(wildcards)
+        if epochs is None:
+            return []
+        return expand(pattern, joint=wildcards.joint, epochs=epochs)
+
+    return previous
 
 
 # Evaluation walks (walk.smk, report.smk).
@@ -187,7 +223,7 @@ def heldout(method):
 
 def joint_metrics(epochs):
     """Each joint's metrics.json at milestone ``epochs``, joint-index order."""
-    return expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=epochs)
+    return expand(rules.gather_joint.output.metrics, joint=JOINTS, epochs=epochs)
 
 
 def joint_folds(epochs):
@@ -195,19 +231,28 @@ def joint_folds(epochs):
     (``eval.fold_rule=fixed``), every fold (``best`` picks each joint's by its metrics), or
     each joint's final model (``all``)."""
     choice = CFG.eval.fold_rule
-    output = rules.train_joint.output
-    folds = output.folds
+    folds = expand(FOLD_FILE, fold=FOLDS, allow_missing=True)
     if choice == "fixed":
         folds = [folds[CFG.eval.fold]]
     elif choice == "all":
-        folds = [output.final]
+        folds = [FINAL_FILES["final"]]
     return expand(folds, joint=JOINTS, epochs=epochs)
 
 
 def all_models(wildcards):
-    """Every output of every training job (rule all).
+    """Every output of every training and gathering job (rule all).
 
     An input function, not a list: Snakemake 9.27 hashes a rule's named input list once per
     file in it when it looks up dependencies, quadratic in the paper's 80640 fold models.
     """
-    return expand(rules.train_joint.output, joint=JOINTS, epochs=EPOCHS)
+    patterns = [*rules.gather_joint.output]
+    for chunk in CHUNKS:
+        patterns += getattr(rules, train_rule(chunk)).output
+    if CFG.train.final_model:
+        patterns += rules.train_final.output
+    return expand(patterns, joint=JOINTS, epochs=EPOCHS)
+
+
+def train_rule(chunk):
+    """The name of the rule that trains ``chunk`` of each joint's folds."""
+    return f"train_joint_{chunk.start}_{chunk.stop - 1}"

@@ -103,7 +103,7 @@ rule gif:
 rule report:
     input:
         dataset=rules.clean_dataset.output.summary,
-        metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
+        metrics=expand(rules.gather_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
         cm=rules.walk_cm_trials.output.walks,
         cm_scip=rules.walk_cm_scip_trials.output.walks,
         pm=all_pm_trials(),

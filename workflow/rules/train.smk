@@ -1,37 +1,87 @@
-# Training (Section 5.3): one job per joint and epoch milestone; milestone E resumes from the
-# state saved at the previous milestone, so the sweep costs one run to the largest E.
+# Training (Section 5.3): one job per joint, epoch milestone and chunk of the joint's folds
+# (train.folds_per_job; by default one chunk of all of them). Milestone E resumes each chunk
+# from its state saved at the previous milestone, so the sweep costs one run to the largest
+# E; a small job per joint and milestone then gathers the chunks' records into the metrics
+# and loss history that Fig. 6 and the report read. No weight depends on the chunking.
+for chunk in CHUNKS:
+    span = chunk_name(chunk)
+
+    rule:
+        name:
+            train_rule(chunk)
+        input:
+            dataset=rules.clean_dataset.output.cycles,
+            previous=previous_state(f"{chunk_dir(chunk)}/state.npz"),
+        output:
+            folds=expand(FOLD_FILE, fold=chunk, allow_missing=True),
+            state=f"{chunk_dir(chunk)}/state.npz",
+            # metrics.json is written last: it marks the job complete.
+            metrics=f"{chunk_dir(chunk)}/metrics.json",
+        log:
+            f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}_{span}.log",
+        benchmark:
+            f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}_{span}.tsv"
+        threads: 1
+        resources:
+            mem_mb=train_mem_mb(len(chunk)),
+            runtime=train_runtime(len(chunk)),
+        params:
+            train=TRAIN_PARAMS,
+            folds=[chunk.start, chunk.stop],
+            code=code_hash("train_joint.py"),
+        script:
+            "../scripts/train_joint.py"
 
 
-rule train_joint:
+if CFG.train.final_model:
+
+    rule train_final:
+        input:
+            dataset=rules.clean_dataset.output.cycles,
+            previous=previous_state(FINAL_FILES["final_state"]),
+        output:
+            **FINAL_FILES,
+        log:
+            f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}_final.log",
+        benchmark:
+            f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}_final.tsv"
+        threads: 1
+        resources:
+            mem_mb=train_mem_mb(1),
+            runtime=train_runtime(4),  # a member of 4/3 a fold's steps, alone: below 4 folds
+        params:
+            train=TRAIN_PARAMS,
+            code=code_hash("train_final.py"),
+        script:
+            "../scripts/train_final.py"
+
+
+rule gather_joint:
     input:
-        dataset=rules.clean_dataset.output.cycles,
-        previous=previous_state,
+        metrics=[f"{chunk_dir(chunk)}/metrics.json" for chunk in CHUNKS],
+        states=[f"{chunk_dir(chunk)}/state.npz" for chunk in CHUNKS],
+        final=[FINAL_FILES["record"]] if CFG.train.final_model else [],
     output:
-        **FINAL_OUTPUTS,
-        # metrics.json is written last: it marks the milestone complete.
-        folds=expand(f"{MODEL_DIR}/fold{{fold}}.keras", fold=FOLDS, allow_missing=True),
         metrics=f"{MODEL_DIR}/metrics.json",
-        state=f"{MODEL_DIR}/state.npz",
         loss=f"{MODEL_DIR}/loss.csv",
-        # train.final_model: the model fitted on every cycle after the folds.
     log:
-        f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}.log",
+        f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}_gather.log",
     benchmark:
-        f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}.tsv"
+        f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}_gather.tsv"
+    localrule: True
     threads: 1
     resources:
-        mem_mb=train_mem_mb,
-        runtime=train_runtime,
+        mem_mb=SMALL_MB,
+        runtime=10,
     params:
-        train=to_dict(CFG.train),
-        code=code_hash("train_joint.py"),
+        code=code_hash("gather_joint.py"),
     script:
-        "../scripts/train_joint.py"
+        "../scripts/gather_joint.py"
 
 
 rule fig6:
     input:
-        metrics=expand(rules.train_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
+        metrics=expand(rules.gather_joint.output.metrics, joint=JOINTS, epochs=EPOCHS),
     output:
         figure=report(f"{OUT}/figures/fig6.png", category="Training", caption="../report/fig6.rst"),
     log:

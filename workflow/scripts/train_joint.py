@@ -1,4 +1,5 @@
-"""Train one joint's fold models up to one epoch milestone (results/{exp}/models/...)."""
+"""Train one chunk of one joint's fold models up to one epoch milestone
+(results/{exp}/models/joint{j}/epochs{E}/: fold{f}.keras and folds{a}-{b}/)."""
 
 import sys
 from pathlib import Path
@@ -10,27 +11,38 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import TrainConfig, build  # noqa: E402
-from paperrepro.learning.backend import configure  # noqa: E402
+from paperrepro.learning.backend import configure, without_tensorflow  # noqa: E402
 
-cfg = build(TrainConfig, snakemake.params.train, "train")
+# The chunk is this rule's (params.folds); the checkpoint interval comes through the config
+# (common.smk), so that changing it reruns no job.
+execution = snakemake.config["paperrepro_execution"]
+cfg = build(
+    TrainConfig,
+    {**snakemake.params.train, "folds_per_job": None, "final_model": False, **execution},
+    "train",
+)
 # Before Keras starts: its backend, and thread pools sized by the rule's threads (TensorFlow
 # and XLA do not see Snakemake's limit otherwise).
 configure(cfg.backend, snakemake.threads)
+if cfg.backend == "jax":
+    without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
 
 from paperrepro.io import log_to_stderr  # noqa: E402
-from paperrepro.learning.trainer import load_joint, train_joint  # noqa: E402
+from paperrepro.learning.trainer import load_joint, train_folds  # noqa: E402
 
 log_to_stderr()  # progress lines into the job's log
 
 joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
 X, Y = load_joint(snakemake.input.dataset, joint)
-train_joint(
+train_folds(
     X,
     Y,
     joint,
     cfg,
     milestone,
     snakemake.input.previous[0] if snakemake.input.previous else None,
-    Path(snakemake.output.metrics).parent,  # the folder of every output of the job
+    Path(snakemake.output.metrics).parent,  # the chunk's folder
+    folds=range(*snakemake.params.folds),
+    models_dir=Path(snakemake.output.folds[0]).parent,  # the milestone's folder
     threads=snakemake.threads,
 )

@@ -29,6 +29,7 @@ from pydantic.dataclasses import dataclass
 from paperrepro import paper
 from paperrepro.apps.options import help_asked, parse, refuse, usage
 from paperrepro.config import SCHEMA, Config, ConfigError, Integer, Number
+from paperrepro.jobs import fold_chunks, slices
 from paperrepro.learning.folds import trimmed_size
 from paperrepro.robot.model import N_JOINTS
 
@@ -62,13 +63,14 @@ def train_samples(cfg: Config, cycles: int) -> int:
     return used - used // cfg.train.n_splits
 
 
-def job_member_steps(cfg: Config, cycles: int, epochs: int) -> int:
-    """Member-steps of one training job (one joint) that ends at milestone ``epochs``: from
-    the milestone before it (0 for the first)."""
+def job_member_steps(cfg: Config, cycles: int, epochs: int, folds: int | None = None) -> int:
+    """Member-steps of one training job of ``folds`` folds (default: a whole joint's) that
+    ends at milestone ``epochs``: from the milestone before it (0 for the first)."""
     milestones = list(cfg.train.epochs)
     k = milestones.index(epochs)
     previous = milestones[k - 1] if k else 0
-    folds = cfg.train.n_splits * cfg.train.n_repeats
+    if folds is None:
+        folds = cfg.train.n_splits * cfg.train.n_repeats
     return folds * train_samples(cfg, cycles) * (epochs - previous)
 
 
@@ -78,22 +80,32 @@ def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
     folds = cfg.train.n_splits * cfg.train.n_repeats
     samples = train_samples(cfg, cycles)
     member_steps = N_JOINTS * folds * samples * milestones[-1]
+    chunks = fold_chunks(folds, cfg.train.folds_per_job)
+    scip = 1 if cfg.eval.scip_trials else 0
     return {
         "profile": cfg.profile,
         "exp": cfg.exp,
-        "run_jobs": cfg.datagen.runs,
+        "run_jobs": len(slices(cfg.datagen.runs, cfg.datagen.runs_per_job)),  # run_chunks
+        "runs": cfg.datagen.runs,
         "cycles": cycles,
-        "training_jobs": N_JOINTS * len(milestones),
+        # train.smk: a job per joint, milestone and chunk of folds (and the final model's)
+        "training_jobs": N_JOINTS * len(milestones) * (len(chunks) + cfg.train.final_model),
         "joints": N_JOINTS,
         "milestones": milestones,
         "folds_per_joint": folds,
+        "folds_per_job": max(len(c) for c in chunks),
+        "chunks_per_joint": len(chunks),
+        "gather_jobs": N_JOINTS * len(milestones),
         "train_samples_per_fold": samples,
         "member_steps": member_steps,
         "us_per_member_step": us_per_member_step,
         "core_hours": member_steps * us_per_member_step / 3.6e9,
         # walk.smk: the CM trials, PM's trials at each milestone, the held-out pairs per method
-        "walk_jobs": 1 + len(milestones) + 2,
-        "walks": cfg.eval.trials * (1 + len(milestones)) + 2 * cfg.eval.heldout_pairs,
+        # and CM's trials under SCIP (eval.scip_trials)
+        "walk_jobs": 1 + len(milestones) + 2 + scip,
+        "walks": cfg.eval.trials * (1 + len(milestones))
+        + 2 * cfg.eval.heldout_pairs
+        + cfg.eval.scip_trials,
     }
 
 
@@ -101,10 +113,12 @@ def _text(figures: dict, estimated: bool) -> str:
     source = " (the paper's 2508 per 400 runs)" if estimated else ""
     return "\n".join(
         [
-            f"profile {figures['profile']}: {figures['run_jobs']} run jobs, "
-            f"{figures['cycles']} cycles{source}",
+            f"profile {figures['profile']}: {figures['runs']} runs in {figures['run_jobs']} "
+            f"jobs, {figures['cycles']} cycles{source}",
             f"training: {figures['training_jobs']} jobs ({figures['joints']} joints x "
-            f"{len(figures['milestones'])} milestones)",
+            f"{len(figures['milestones'])} milestones x {figures['chunks_per_joint']} "
+            f"chunk{'s' if figures['chunks_per_joint'] > 1 else ''} of at most "
+            f"{figures['folds_per_job']} folds), {figures['gather_jobs']} gathering jobs",
             f"  member-steps: {figures['joints']} joints x {figures['folds_per_joint']} folds x "
             f"{figures['train_samples_per_fold']} samples x {figures['milestones'][-1]} epochs "
             f"= {figures['member_steps']:.4g}",

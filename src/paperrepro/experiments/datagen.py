@@ -20,6 +20,7 @@ import numpy as np
 from paperrepro.config import DatagenConfig, WalkSetup
 from paperrepro.experiments.pairs import start_goal
 from paperrepro.io import load_npz, save_npz
+from paperrepro.jobs import slices
 from paperrepro.learning.dataset import DatasetError
 from paperrepro.paper import SAMPLES_PER_ITERATION
 from paperrepro.planning.planner import ITERATIONS_PER_CYCLE, CrawlPlanner
@@ -63,16 +64,14 @@ def run_start_goal(
 
 def run_chunks(runs: int, runs_per_job: int) -> list[range]:
     """The runs ``0..runs-1`` in consecutive slices of ``runs_per_job`` (the last one shorter):
-    the runs one data-generation job walks in one process.
-
-    Slice ``c`` is ``[c * runs_per_job, (c + 1) * runs_per_job)`` whatever ``runs`` is, so more
-    or fewer runs change the last slice only.
+    the runs one data-generation job walks in one process (:func:`paperrepro.jobs.slices`:
+    more or fewer runs change the last slice only).
     """
     if runs < 0 or runs_per_job < 1:
         raise ValueError(
             f"runs={runs}, runs_per_job={runs_per_job}: expected runs >= 0 and runs_per_job >= 1"
         )
-    return [range(a, min(a + runs_per_job, runs)) for a in range(0, runs, runs_per_job)]
+    return slices(runs, runs_per_job)
 
 
 def _zmp_margins(plan) -> np.ndarray:

@@ -5,13 +5,16 @@ this one stopped: the stacked weights of every fold (W1 (F, 4, 16), b1 (F, 16), 
 48), b2 (F, 48), W3 (F, 48, 240), b3 (F, 240), float32), Adam's first and second moments of
 each (same shapes) and its step count (shared: every fold takes the same steps), each fold's
 epoch-order Generator state (PCG64), the per-epoch mean training loss of every fold so far
-(epochs_done, F) rad^2, and the settings it belongs to (:class:`StateSettings`).
+(epochs_done, F) rad^2, the settings it belongs to (:class:`StateSettings`), and the index of
+its first fold (a training job's chunk of folds ``first_fold .. first_fold + F - 1``,
+``train.folds_per_job``; the chunk's state is ``models/joint{j}/epochs{E}/folds{a}-{b}/
+state.npz``).
 
 On disk (one writer, :meth:`TrainingState.save`, one reader, :meth:`TrainingState.load`):
-``format`` = ``paperrepro.stacked-state/1``, ``meta`` (one JSON object: the settings, then
-``epochs_done`` and ``rng_states``), ``loss_history``, the six weights by name, ``m_{name}``
-and ``v_{name}`` per weight, and ``iterations``. The reader accepts exactly these keys: a
-missing, misspelt or extra key is an error naming the file and the key.
+``format`` = ``paperrepro.stacked-state/2``, ``meta`` (one JSON object: the settings, then
+``epochs_done``, ``first_fold`` and ``rng_states``), ``loss_history``, the six weights by
+name, ``m_{name}`` and ``v_{name}`` per weight, and ``iterations``. The reader accepts
+exactly these keys: a missing, misspelt or extra key is an error naming the file and the key.
 
 The final model of ``train.final_model`` (one member trained on every cycle) has a state of
 its own in the same format with one member, ``final_state.npz`` (:func:`final_state_file`):
@@ -23,6 +26,7 @@ This module does not import Keras.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 from dataclasses import dataclass
@@ -32,9 +36,9 @@ import numpy as np
 
 from paperrepro.io import load_npz, save_npz
 
-STATE_FORMAT = "paperrepro.stacked-state/1"
+STATE_FORMAT = "paperrepro.stacked-state/2"
 WEIGHT_NAMES = ("W1", "b1", "W2", "b2", "W3", "b3")  # Table-4 order of model.get_weights()
-_META_EXTRA = ("epochs_done", "rng_states")
+_META_EXTRA = ("epochs_done", "first_fold", "rng_states")
 
 
 class TrainingError(ValueError):
@@ -87,6 +91,7 @@ class TrainingState:
     iterations: int  # Adam's step count
     rng_states: tuple[dict, ...]  # per fold: its order Generator's bit_generator.state
     loss_history: np.ndarray  # (epochs_done, F) rad^2
+    first_fold: int = 0  # the joint's fold index of member 0
 
     def __post_init__(self) -> None:
         for field in ("weights", "momentum", "velocity"):
@@ -129,6 +134,11 @@ class TrainingState:
     def folds(self) -> int:
         return len(self.rng_states)
 
+    @property
+    def fold_range(self) -> range:
+        """The joint's folds this state holds."""
+        return range(self.first_fold, self.first_fold + self.folds)
+
     def members(self, group: slice) -> TrainingState:
         """The state of folds ``group`` alone."""
         return dataclasses.replace(
@@ -138,6 +148,7 @@ class TrainingState:
             velocity={k: v[group] for k, v in self.velocity.items()},
             rng_states=self.rng_states[group],
             loss_history=self.loss_history[:, group],
+            first_fold=self.first_fold + range(self.folds)[group].start,
         )
 
     @classmethod
@@ -148,6 +159,11 @@ class TrainingState:
             (p.epochs_done, p.iterations) != (first.epochs_done, first.iterations) for p in parts
         ):
             raise ValueError("states at different epochs or steps: expected one milestone")
+        for a, b in itertools.pairwise(parts):
+            if b.first_fold != a.first_fold + a.folds:
+                raise ValueError(
+                    f"states of folds {a.fold_range} and {b.fold_range}: expected consecutive folds"
+                )
 
         def joined(field: str) -> dict[str, np.ndarray]:
             return {n: np.concatenate([getattr(p, field)[n] for p in parts]) for n in WEIGHT_NAMES}
@@ -160,6 +176,7 @@ class TrainingState:
             iterations=first.iterations,
             rng_states=tuple(s for p in parts for s in p.rng_states),
             loss_history=np.concatenate([p.loss_history for p in parts], axis=1),
+            first_fold=first.first_fold,
         )
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -167,6 +184,7 @@ class TrainingState:
         meta = {
             **dataclasses.asdict(self.settings),
             "epochs_done": self.epochs_done,
+            "first_fold": self.first_fold,
             "rng_states": list(self.rng_states),
         }
         arrays = dict(self.weights)
@@ -224,6 +242,11 @@ class TrainingState:
             raise TrainingError(
                 f"{path}: training state rng_states: expected one PCG64 Generator state per fold"
             )
+        first_fold = meta["first_fold"]
+        if isinstance(first_fold, bool) or not isinstance(first_fold, int) or first_fold < 0:
+            raise TrainingError(
+                f"{path}: training state first_fold={first_fold!r}: expected a fold index >= 0"
+            )
         history = raw["loss_history"]
         if history.ndim != 2 or history.shape[0] != meta["epochs_done"]:
             raise TrainingError(
@@ -239,6 +262,7 @@ class TrainingState:
                 iterations=int(raw["iterations"]),
                 rng_states=tuple(rng_states),
                 loss_history=history,
+                first_fold=first_fold,
             )
         except ValueError as exc:
             raise TrainingError(f"{path}: state arrays do not fit together ({exc})") from None

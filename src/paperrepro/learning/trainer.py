@@ -1,12 +1,16 @@
 """Train the RepeatedKFold models of one joint up to one epoch milestone, resumably.
 
-One job = one joint j and one milestone E (``results/{exp}/models/joint{j}/epochs{E}/``).
-The dataset's cycles are split by ``RepeatedKFold(n_splits, n_repeats, random_state)``;
-fold f (f = repeat * n_splits + split) is one member of the stacked model of
-:mod:`paperrepro.learning.stacked`: a Table-4 MLP initialised by ``table4_model(seed_f)``,
-trained with batch size 1 on its own training part in its own per-epoch order and evaluated
-on its held-out part. Milestone E resumes from the state saved at the previous milestone, so
-the sweep 10, 50 costs 50 epochs, not 60, and E = 50 equals an uninterrupted 50-epoch run.
+One job = one joint j, one milestone E and one chunk of the joint's folds
+(``train.folds_per_job``; default all of them): :func:`train_folds`. The dataset's cycles are
+split by ``RepeatedKFold(n_splits, n_repeats, random_state)``; fold f (f = repeat * n_splits
++ split) is one member of the stacked model of :mod:`paperrepro.learning.stacked`: a Table-4
+MLP initialised by ``table4_model(seed_f)``, trained with batch size 1 on its own training
+part in its own per-epoch order and evaluated on its held-out part. Milestone E resumes from
+the state saved at the previous milestone, so the sweep 10, 50 costs 50 epochs, not 60, and
+E = 50 equals an uninterrupted 50-epoch run. Inside a milestone a job saves its state every
+``train.checkpoint_minutes`` (:class:`Checkpoints`), and a killed job's rerun resumes from it
+exactly. :func:`gather_joint` joins the chunks of a joint and milestone into its metrics and
+loss history; :func:`train_joint` runs every job of a joint in one process.
 
 Trimming: when the number of cycles n is not a multiple of ``n_splits`` the folds would
 have unequal training sizes, and every member of one stacked model must take the same
@@ -14,51 +18,56 @@ number of steps; so the last ``n % n_splits`` cycles are dropped before splittin
 count is ``samples_trimmed`` in ``metrics.json``). The paper's 2508 cycles and 4 folds need
 no trimming.
 
-Seeds (all derived from ``train.seed``, the joint and the fold, never from the grouping;
-:mod:`paperrepro.learning.folds`): fold f of joint j is initialised by
+Seeds (all derived from ``train.seed``, the joint and the fold, never from the grouping or
+the chunks; :mod:`paperrepro.learning.folds`): fold f of joint j is initialised by
 ``table4_model(member_seed(seed, j, f))`` and draws its epoch orders from its own ``numpy``
 Generator, whose state is saved, so a resumed run draws the same orders as an uninterrupted
-one.
+one, and a fold's weights do not depend on which chunk trains it (a test).
 
-The final model (``train.final_model``, served by ``eval.fold_rule=all``): after the folds,
-one more member per joint, fitted on every used cycle with nothing held out, the usual Keras
-practice after a k-fold evaluation. It is member F of the joint (F = the number of folds)
-for its seeds, ``table4_model(member_seed(seed, j, F))`` and its own order Generator, and
-trains for the same E epochs with the same optimiser and batch size 1, resuming from the
-previous milestone's ``final_state.npz`` like the folds. It takes n_used steps per epoch
-where a fold takes n_train, so it is a stacked model of its own; it is trained after every
-fold has been trained and saved, so the folds' outputs do not depend on it (they are the
-same bit for bit with the final model on or off). A stacked model of one member is lowered
-by XLA otherwise than one of several, so the final model agrees with a plain Keras fit to
-about a float32 ulp per step, not bit for bit as the folds do (so would a fold trained with
-``max_members=1``); it is still deterministic, and resuming equals an uninterrupted run.
+The final model (``train.final_model``, served by ``eval.fold_rule=all``): one more member
+per joint, fitted on every used cycle with nothing held out, the usual Keras practice after
+a k-fold evaluation, by a job of its own (:func:`train_final`). It is member F of the joint
+(F = the number of folds) for its seeds, ``table4_model(member_seed(seed, j, F))`` and its
+own order Generator, and trains for the same E epochs with the same optimiser and batch size
+1, resuming from the previous milestone's ``final_state.npz`` like the folds. It takes n_used
+steps per epoch where a fold takes n_train, so it is a stacked model of its own, and the
+folds' outputs do not depend on it. A stacked model of one member is lowered by XLA
+otherwise than one of several, so the final model agrees with a plain Keras fit to about a
+float32 ulp per step, not bit for bit as the folds do (so would a fold trained alone, which
+is why ``train.folds_per_job`` must leave at least two folds in every job); it is still
+deterministic, and resuming equals an uninterrupted run.
 
 The pieces: :func:`start_state` (fresh, or the previous milestone's
 :class:`~paperrepro.learning.state.TrainingState`, checked), :func:`train_group` (one stacked
 model's folds from their state to the milestone, no files), :func:`evaluate_folds` (train
 and test MSE of every fold), :func:`joint_metrics` and, at the edge,
-:func:`write_fold_models` and :func:`write_outputs`; :func:`train_joint` runs them in order.
+:func:`write_fold_models` and :func:`write_outputs`.
 
-Outputs of a job (each written to a temporary name and renamed; ``metrics.json`` last, so
-its presence marks a complete job, and a stale one is removed first):
+Outputs in the milestone's folder ``models/joint{j}/epochs{E}/`` (each written to a
+temporary name and renamed; a job's record last, so its presence marks the job complete,
+and a stale one is removed first):
 
-- ``fold{f}.keras``: fold f as a plain compiled Table-4 model with its trained weights and
-  Adam state, loadable with ``keras.saving.load_model`` alone;
-- ``loss.csv``: epoch 1..E, the mean over folds and each fold's mean training loss of that
-  epoch (the MSE over the epoch's samples before each update, rad^2);
-- ``state.npz``: everything to resume (:class:`~paperrepro.learning.state.TrainingState`);
-- with ``train.final_model``: ``final.keras`` (the final model, as a fold's file) and
-  ``final_state.npz`` (its state, one member; its loss history is there);
-- ``metrics.json``: per fold the train and test MSE (rad^2) and RMSE (rad) of the trained
-  model, their mean and standard deviation over folds (ddof 0), the epochs, the trimming,
-  the backend and the timing (``wall_seconds`` of the whole call; ``train_seconds`` inside
-  ``fit``, XLA compilation included, from which the step rates are computed); with
-  ``train.final_model`` also ``final``: the final model's member, seed, train MSE (rad^2)
-  and RMSE (rad) over every used cycle (no test figure: none is held out), last epoch's
-  loss and ``train_seconds`` (not counted in the folds' step rates).
+- ``fold{f}.keras`` (by the chunk's job): fold f as a plain compiled Table-4 model with its
+  trained weights and Adam state, loadable with ``keras.saving.load_model`` alone;
+- ``folds{a}-{b}/state.npz`` and ``folds{a}-{b}/metrics.json`` (by the job of folds a..b):
+  everything to resume (:class:`~paperrepro.learning.state.TrainingState`), and the chunk's
+  record;
+- with ``train.final_model``: ``final.keras`` (the final model, as a fold's file),
+  ``final_state.npz`` (its state, one member; its loss history is there) and ``final.json``;
+- ``loss.csv`` (by :func:`gather_joint`): epoch 1..E, the mean over folds and each fold's
+  mean training loss of that epoch (the MSE over the epoch's samples before each update,
+  rad^2);
+- ``metrics.json`` (by :func:`gather_joint`): per fold the train and test MSE (rad^2) and
+  RMSE (rad) of the trained model, their mean and standard deviation over folds (ddof 0),
+  the epochs, the trimming, the backend and the timing (``wall_seconds`` of the jobs;
+  ``train_seconds`` inside ``fit``, XLA compilation included, from which the step rates are
+  computed; ``chunks``: each job's folds and times); with ``train.final_model`` also
+  ``final``: the final model's member, seed, train MSE (rad^2) and RMSE (rad) over every used
+  cycle (no test figure: none is held out), last epoch's loss and ``train_seconds`` (not
+  counted in the folds' step rates).
 
 Determinism: the same data, config and seed give bit-identical weights (XLA on CPU with a
-fixed thread count). Import of Keras is deferred until :func:`train_joint` runs, so a
+fixed thread count), whatever the chunks. Import of Keras is deferred until a job runs, so a
 caller can first call :func:`paperrepro.learning.backend.configure`.
 """
 
@@ -77,6 +86,7 @@ import numpy as np
 
 from paperrepro.config import TrainConfig
 from paperrepro.io import atomic_path, write_text
+from paperrepro.jobs import chunk_name, fold_chunks
 from paperrepro.learning.dataset import Dataset, DatasetError
 from paperrepro.learning.folds import (
     draw_orders,
@@ -98,6 +108,7 @@ from paperrepro.learning.state import (
 from paperrepro.robot.model import JOINT_NAMES, N_JOINTS
 
 DEFAULT_MAX_MEMBERS = 4  # members per stacked model: the fastest in benchmarks/train_step.py
+CALL_EPOCHS = 10  # epochs per fit call at most: a checkpoint can follow each call
 CHUNK_BYTES = 64 * 2**20  # the epochs laid out for one fit call stay below this
 OUTPUTS = 240
 # The final model's optimizers are named, not auto-numbered, so that the folds' optimizers
@@ -209,21 +220,28 @@ def _keras_backend(cfg: TrainConfig, threads: int) -> str:
 
 
 def start_state(
-    previous: str | os.PathLike[str] | None, settings: StateSettings, milestone: int, folds: int
+    previous: str | os.PathLike[str] | None,
+    settings: StateSettings,
+    milestone: int,
+    folds: range,
 ) -> TrainingState:
-    """Epoch 0 of ``folds`` folds, or the state at ``previous`` checked to continue to milestone.
+    """Epoch 0 of the folds ``folds``, or the state at ``previous`` checked to continue them
+    to ``milestone``.
 
     Raises :class:`TrainingError` (one line naming the file) for a missing, unreadable or
-    foreign state, or one already at ``milestone``.
+    foreign state, one of other folds, or one already at ``milestone``.
     """
     if previous is not None:
         path = state_file(previous)
         state = TrainingState.load(path)
         state.check_continues(settings, milestone, path)
-        if state.folds != folds:
-            raise TrainingError(f"{path}: state has {state.folds} folds, expected {folds}")
+        if state.fold_range != folds:
+            raise TrainingError(
+                f"{path}: state of folds {state.first_fold}-{state.fold_range.stop - 1}, "
+                f"expected folds {folds.start}-{folds.stop - 1} (train.folds_per_job changed?)"
+            )
         return state
-    return _fresh_state(settings, range(folds))
+    return _fresh_state(settings, folds)
 
 
 def start_final_state(
@@ -238,17 +256,26 @@ def start_final_state(
     """
     if previous is None:
         return _fresh_state(settings, range(member, member + 1))
+    path = previous_final_state(previous)
+    state = TrainingState.load(path)
+    state.check_continues(settings, milestone, path)
+    if state.fold_range != range(member, member + 1):
+        raise TrainingError(
+            f"{path}: state of members {list(state.fold_range)}, expected the final model "
+            f"[{member}] alone"
+        )
+    return state
+
+
+def previous_final_state(previous: str | os.PathLike[str]) -> Path:
+    """The final model's state beside ``previous``; :class:`TrainingError` if there is none."""
     path = final_state_file(previous)
     if not path.is_file():
         raise TrainingError(
             f"{path}: no final model state: expected the final_state.npz of the previous "
             "milestone, trained with train.final_model=true"
         )
-    state = TrainingState.load(path)
-    state.check_continues(settings, milestone, path)
-    if state.folds != 1:
-        raise TrainingError(f"{path}: state has {state.folds} members, expected 1")
-    return state
+    return path
 
 
 def _fresh_state(settings: StateSettings, members: range) -> TrainingState:
@@ -258,9 +285,10 @@ def _fresh_state(settings: StateSettings, members: range) -> TrainingState:
     seed, joint = settings.seed, settings.joint
     model = st.initial_stacked([member_seed(seed, joint, f) for f in members])
     generators = [order_generator(seed, joint, f) for f in members]
-    return TrainingState.fresh(
+    fresh = TrainingState.fresh(
         settings, st.stacked_weights(model), [g.bit_generator.state for g in generators]
     )
+    return dataclasses.replace(fresh, first_fold=members.start)
 
 
 def train_group(
@@ -271,6 +299,7 @@ def train_group(
     train_idx: np.ndarray,
     milestone: int,
     on_epoch: OnEpoch | None = None,
+    checkpoints: Checkpoints | None = None,
 ) -> TrainingState:
     """The folds of ``start`` trained from its ``epochs_done`` to ``milestone`` epochs.
 
@@ -278,7 +307,9 @@ def train_group(
     :func:`paperrepro.learning.stacked.compile_stacked` with ``steps_per_execution`` =
     n_train; it is only a workspace (every weight and Adam variable is set from ``start``).
     ``X`` (n, 4) m and ``Y_joint`` (n, 240) rad float32; ``train_idx`` (K, n_train) the
-    folds' training rows. ``on_epoch(epoch, losses (K,))`` is called after each epoch.
+    folds' training rows. ``on_epoch(epoch, losses (K,))`` is called after each epoch. The
+    epochs run in calls of at most :data:`CALL_EPOCHS`; after a call, ``checkpoints`` saves
+    the state when one is due (how the epochs are cut into calls changes no bit).
     """
     from paperrepro.learning import stacked as st
 
@@ -290,12 +321,21 @@ def train_group(
     losses = [start.loss_history]
     epoch = start.epochs_done
     while epoch < milestone:
-        count = min(chunk, milestone - epoch)
+        count = min(chunk, CALL_EPOCHS, milestone - epoch)
         rows = st.epoch_rows(train_idx, draw_orders(generators, count, n_train))
         losses.append(
             st.fit_rows(model, X, Y_joint, rows, n_train, initial_epoch=epoch, on_epoch=on_epoch)
         )
         epoch += count
+        if checkpoints is not None and epoch < milestone and checkpoints.due():
+            checkpoints.save(_trained(model, start, generators, losses))
+    return _trained(model, start, generators, losses)
+
+
+def _trained(model, start: TrainingState, generators, losses: list[np.ndarray]) -> TrainingState:
+    """``start`` advanced to what ``model``, the Generators and the losses hold now."""
+    from paperrepro.learning import stacked as st
+
     iterations, momentum, velocity = st.adam_state(model)
     return dataclasses.replace(
         start,
@@ -375,25 +415,25 @@ def joint_metrics(
     trimming; ``train_seconds`` the time inside :func:`train_group`. ``wall_seconds`` is left
     at 0 for :func:`write_outputs`.
     """
-    joint, folds, n_used = state.settings.joint, state.folds, state.settings.samples_used
+    joint, folds, n_used = state.settings.joint, state.fold_range, state.settings.samples_used
     test_samples = n_used // cfg.n_splits  # KFold of a multiple of n_splits: equal parts
     n_train = n_used - test_samples
     epochs = state.epochs_done - resumed_from
-    member_steps = epochs * n_train * folds
-    stacked_steps = epochs * n_train * len(member_groups(folds, max_members))
+    member_steps = epochs * n_train * len(folds)
+    stacked_steps = epochs * n_train * len(member_groups(len(folds), max_members))
     per_fold = []
-    for f in range(folds):
+    for k, f in enumerate(folds):
         per_fold.append(
             {
                 "fold": f,
                 "repeat": f // cfg.n_splits,
                 "split": f % cfg.n_splits,
                 "seed": member_seed(cfg.seed, joint, f),
-                "train_mse_rad2": float(train_mse[f]),
-                "train_rmse_rad": float(np.sqrt(train_mse[f])),
-                "test_mse_rad2": float(test_mse[f]),
-                "test_rmse_rad": float(np.sqrt(test_mse[f])),
-                "final_epoch_loss_rad2": float(state.loss_history[-1, f]),
+                "train_mse_rad2": float(train_mse[k]),
+                "train_rmse_rad": float(np.sqrt(train_mse[k])),
+                "test_mse_rad2": float(test_mse[k]),
+                "test_rmse_rad": float(np.sqrt(test_mse[k])),
+                "final_epoch_loss_rad2": float(state.loss_history[-1, k]),
             }
         )
     return {
@@ -452,21 +492,6 @@ def _loss_csv(history: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _clean_stale(out_dir: Path, final_model: bool) -> None:
-    """Remove a previous job's completion marker and any temporary files left by a kill.
-
-    Without ``final_model`` also a previous job's final model, which this job's metrics
-    would not describe.
-    """
-    (out_dir / "metrics.json").unlink(missing_ok=True)
-    if not final_model:
-        (out_dir / "final.keras").unlink(missing_ok=True)
-        (out_dir / "final_state.npz").unlink(missing_ok=True)
-    for leftover in out_dir.glob(".*.tmp*"):
-        if leftover.is_file():
-            leftover.unlink(missing_ok=True)
-
-
 def write_fold_models(out_dir: Path, state: TrainingState, first: int) -> None:
     """``fold{first + k}.keras`` for each fold k of ``state``, each written atomically.
 
@@ -497,19 +522,98 @@ def _member_model(state: TrainingState, k: int, optimizer_name: str | None = Non
 
 
 def write_outputs(out_dir: Path, state: TrainingState, metrics: dict, started: float) -> dict:
-    """Write ``state.npz``, ``loss.csv`` and, last, ``metrics.json``, each atomically.
+    """Write ``state.npz`` and, last, ``metrics.json``, each atomically.
 
     ``started`` is the job's ``time.perf_counter()`` at its start: ``wall_seconds`` is
     measured just before ``metrics.json`` is written. Returns the metrics as written.
     """
     state.save(out_dir / "state.npz")
-    write_text(out_dir / "loss.csv", _loss_csv(state.loss_history))
     metrics = {**metrics, "wall_seconds": time.perf_counter() - started}
     write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     return metrics
 
 
-# --------------------------------------------------------------------------- the job
+# --------------------------------------------------------------------------- checkpoints
+
+
+class Checkpoints:
+    """States saved inside a milestone, so that a killed job resumes where it was.
+
+    Every ``minutes`` (``train.checkpoint_minutes``; None: never) the group being trained
+    saves its state, after a whole call of at most :data:`CALL_EPOCHS` epochs, to
+    ``{folder}/checkpoint{a}-{b}.npz`` (its folds a..b), atomically; a group that reaches the
+    milestone saves one too, so a job killed in a later group does not train it again. A
+    rerun of the job resumes each group from its checkpoint if that continues the state the
+    job starts from (same settings and folds, more epochs, the same loss history so far): the
+    result equals an uninterrupted run's bit for bit, as resuming at a milestone does (same
+    weights, Adam state and Generator states). Any other checkpoint is stale and ignored. The
+    job removes its checkpoints once its outputs are written. They are no outputs of the
+    workflow's rules, so Snakemake does not delete them before a rerun.
+    """
+
+    def __init__(self, folder: Path, minutes: float | None):
+        self.folder = Path(folder)
+        self.seconds = None if minutes is None else 60.0 * minutes
+        self.last = time.monotonic()
+
+    def path(self, folds: range) -> Path:
+        return self.folder / f"checkpoint{folds.start}-{folds.stop - 1}.npz"
+
+    def due(self) -> bool:
+        return self.seconds is not None and time.monotonic() - self.last >= self.seconds
+
+    def save(self, state: TrainingState) -> None:
+        if self.seconds is None:
+            return
+        path = self.path(state.fold_range)
+        state.save(path)
+        self.last = time.monotonic()
+        log.info(
+            "checkpoint: folds %d-%d at epoch %d (%s)",
+            state.first_fold,
+            state.fold_range.stop - 1,
+            state.epochs_done,
+            path.name,
+        )
+
+    def resume(self, start: TrainingState, milestone: int) -> TrainingState:
+        """The checkpoint of ``start``'s folds if it continues ``start``, else ``start``."""
+        path = self.path(start.fold_range)
+        if self.seconds is None or not path.is_file():
+            return start
+        try:
+            saved = TrainingState.load(path)
+        except TrainingError as exc:
+            log.warning("ignoring checkpoint %s: %s", path.name, exc)
+            return start
+        continues = (
+            saved.settings == start.settings
+            and saved.fold_range == start.fold_range
+            and start.epochs_done < saved.epochs_done <= milestone
+            and np.array_equal(saved.loss_history[: start.epochs_done], start.loss_history)
+        )
+        if not continues:
+            log.warning(
+                "ignoring checkpoint %s: it does not continue the state at epoch %d",
+                path.name,
+                start.epochs_done,
+            )
+            return start
+        log.info(
+            "resuming folds %d-%d from checkpoint %s at epoch %d",
+            saved.first_fold,
+            saved.fold_range.stop - 1,
+            path.name,
+            saved.epochs_done,
+        )
+        return saved
+
+    def clear(self) -> None:
+        for path in self.folder.glob("checkpoint*.npz"):
+            path.unlink(missing_ok=True)
+
+
+# --------------------------------------------------------------------------- the jobs
 
 
 PROGRESS_LINES = 20  # progress lines per group and milestone, besides the last epoch's
@@ -523,7 +627,7 @@ def _duration(seconds: float) -> str:
 
 
 def _progress(
-    joint: int, group: slice, start: int, milestone: int, n_train: int, name: str = ""
+    joint: int, folds: range, start: int, milestone: int, n_train: int, name: str = ""
 ) -> OnEpoch:
     """Progress lines of one group: about 20 per milestone, the last epoch, one a minute.
 
@@ -531,8 +635,8 @@ def _progress(
     the group started (compilation included) and the time left at that rate.
     """
     every = max(1, milestone // PROGRESS_LINES)
-    name = name or f"folds {group.start}-{group.stop - 1}"
-    members = group.stop - group.start
+    name = name or f"folds {folds.start}-{folds.stop - 1}"
+    members = len(folds)
     t0 = time.perf_counter()
     last = t0
 
@@ -559,55 +663,80 @@ def _progress(
     return report
 
 
-def train_joint(
+def _clean_temporaries(folder: Path, names: list[str]) -> None:
+    """Remove the temporary files a killed writer of ``names`` in ``folder`` left behind."""
+    for name in names:
+        for leftover in folder.glob(f".{name}.*.tmp*"):
+            if leftover.is_file():
+                leftover.unlink(missing_ok=True)
+
+
+def train_folds(
     X: np.ndarray,
     Y_joint: np.ndarray,
     joint: int,
     cfg: TrainConfig,
     milestone: int,
     previous_state: str | os.PathLike[str] | None,
-    out_dir: str | os.PathLike[str],
+    chunk_dir: str | os.PathLike[str],
     *,
+    folds: range | None = None,
+    models_dir: str | os.PathLike[str] | None = None,
     threads: int = 1,
     max_members: int = DEFAULT_MAX_MEMBERS,
 ) -> dict:
-    """Train every RepeatedKFold fold of joint ``joint`` up to ``milestone`` epochs.
+    """Train the RepeatedKFold folds ``folds`` (default: all) of joint ``joint`` to ``milestone``.
 
+    One training job of the workflow: a chunk of a joint's folds (``train.folds_per_job``).
     ``X`` (n, 4) m and ``Y_joint`` (n, 240) rad are the cycles and this joint's targets;
-    ``previous_state`` is the ``state.npz`` (or its folder) of the previous milestone, or
-    None to start from scratch; outputs go to ``out_dir`` (see the module docstring).
-    Progress goes to this module's logger at INFO (about 20 lines per group, the last epoch
-    and at least one a minute, each with member-steps/s and the time left; the last line
-    gives the folds' member-steps/s of the milestone). ``threads`` sizes the backend's
-    thread pools if Keras is not imported yet (see
+    ``previous_state`` is the chunk's ``state.npz`` (or its folder) at the previous
+    milestone, or None to start from scratch. Writes ``fold{f}.keras`` of every fold f of
+    the chunk into ``models_dir`` (default: the parent of ``chunk_dir``, the milestone's
+    folder), then ``state.npz`` and, last, ``metrics.json`` (the chunk's record, which
+    :func:`gather_joint` joins) into ``chunk_dir``. Every fold's result is the same whatever
+    the chunks (its seeds and rows depend on its index alone). Inside the milestone the
+    state is saved every ``train.checkpoint_minutes`` (:class:`Checkpoints`) and a rerun
+    resumes from it. Progress goes to this module's logger at INFO (about 20 lines per
+    group, the last epoch and at least one a minute, each with member-steps/s and the time
+    left). ``threads`` sizes the backend's thread pools if Keras is not imported yet (see
     :func:`paperrepro.learning.backend.configure`); ``max_members`` caps the members of one
     stacked model (larger groups leave the CPU caches; the grouping does not change any
-    member's result). Returns the metrics also written to ``metrics.json``.
+    member's result). Returns the chunk's metrics.
     """
     started = time.perf_counter()
     _check_job(joint, milestone, cfg, max_members)
     joint, milestone, samples = int(joint), int(milestone), len(X)
     X, Y_joint = used_cycles(X, Y_joint, cfg.n_splits)
+    all_train, all_test = fold_indices(len(X), cfg)
+    folds = range(len(all_train)) if folds is None else folds
+    if not (len(folds) and 0 <= folds.start and folds.stop <= len(all_train) and folds.step == 1):
+        raise TrainingError(
+            f"folds {folds}: expected consecutive folds within the joint's {len(all_train)}"
+        )
     backend = _keras_backend(cfg, threads)
     from paperrepro.learning import stacked as st
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _clean_stale(out_dir, cfg.final_model)
-    train_idx, test_idx = fold_indices(len(X), cfg)
-    (n_folds, n_train), groups = train_idx.shape, member_groups(len(train_idx), max_members)
+    chunk_dir = Path(chunk_dir)
+    models_dir = chunk_dir.parent if models_dir is None else Path(models_dir)
+    chunk_dir.mkdir(parents=True, exist_ok=True)
+    models_dir.mkdir(parents=True, exist_ok=True)
+    (chunk_dir / "metrics.json").unlink(missing_ok=True)  # a previous job's completion marker
+    _clean_temporaries(chunk_dir, ["state.npz", "metrics.json", "checkpoint*.npz"])
+    _clean_temporaries(models_dir, [f"fold{f}.keras" for f in folds])
+    train_idx, test_idx = all_train[folds.start : folds.stop], all_test[folds.start : folds.stop]
+    n_train = train_idx.shape[1]
+    groups = member_groups(len(folds), max_members)
     settings = state_settings(joint, cfg, X, Y_joint)
-    state = start_state(previous_state, settings, milestone, n_folds)
-    # Checked before any training, so a missing final state stops the job at once; built
-    # after the folds (below), so their Keras objects are made in the same order as without.
-    resumed_final = None
-    if cfg.final_model and previous_state is not None:
-        resumed_final = start_final_state(previous_state, settings, milestone, n_folds)
+    state = start_state(previous_state, settings, milestone, folds)
+    checkpoints = Checkpoints(chunk_dir, cfg.checkpoint_minutes)
     log.info(
-        "joint %d (%s): %d folds x %d samples, epochs %d -> %d, backend %s, %d of %d cycles used",
+        "joint %d (%s): folds %d-%d of %d, %d samples each, epochs %d -> %d, backend %s, "
+        "%d of %d cycles used",
         joint,
         JOINT_NAMES[joint],
-        n_folds,
+        folds.start,
+        folds.stop - 1,
+        len(all_train),
         n_train,
         state.epochs_done,
         milestone,
@@ -620,17 +749,18 @@ def train_joint(
         size = group.stop - group.start
         if size not in models:
             models[size] = st.compile_stacked(st.stacked_model(size), cfg.learning_rate, n_train)
-        report = _progress(joint, group, state.epochs_done, milestone, n_train)
+        start = checkpoints.resume(state.members(group), milestone)
+        report = _progress(joint, start.fold_range, start.epochs_done, milestone, n_train)
         t0 = time.perf_counter()
-        parts.append(
-            train_group(
-                models[size], state.members(group), X, Y_joint, train_idx[group], milestone, report
-            )
+        part = train_group(
+            models[size], start, X, Y_joint, train_idx[group], milestone, report, checkpoints
         )
         train_seconds += time.perf_counter() - t0
-        # Each group's fold models before the next group: the Keras objects are made in the
-        # same order as ever, so their auto-numbered optimizer names ("adam_3") stay the same.
-        write_fold_models(out_dir, parts[-1], group.start)
+        parts.append(part)
+        if len(groups) > 1:
+            checkpoints.save(part)  # at the milestone: a rerun need not train it again
+        # Each group's fold models before the next group's training, as ever.
+        write_fold_models(models_dir, part, part.first_fold)
     final = TrainingState.join(parts)
     metrics = joint_metrics(
         final,
@@ -642,20 +772,14 @@ def train_joint(
         max_members=max_members,
         train_seconds=train_seconds,
     )
-    if cfg.final_model:
-        metrics["final"] = _train_final(
-            X,
-            Y_joint,
-            cfg,
-            resumed_final or start_final_state(None, settings, milestone, n_folds),
-            milestone,
-            out_dir,
-        )
-    metrics = write_outputs(out_dir, final, metrics, started)
+    metrics = write_outputs(chunk_dir, final, metrics, started)
+    checkpoints.clear()
     log.info(
-        "joint %d: %d epochs done, test RMSE %.4e +- %.1e rad; folds trained at %s "
+        "joint %d folds %d-%d: %d epochs done, test RMSE %.4e +- %.1e rad; trained at %s "
         "member-steps/s (%.2f us each)",
         joint,
+        folds.start,
+        folds.stop - 1,
         milestone,
         metrics["test_rmse_rad"]["mean"],
         metrics["test_rmse_rad"]["std"],
@@ -665,42 +789,225 @@ def train_joint(
     return metrics
 
 
-def _train_final(
+def train_final(
     X: np.ndarray,
     Y_joint: np.ndarray,
+    joint: int,
     cfg: TrainConfig,
-    start: TrainingState,
     milestone: int,
-    out_dir: Path,
+    previous: str | os.PathLike[str] | None,
+    out_dir: str | os.PathLike[str],
+    *,
+    threads: int = 1,
 ) -> dict:
-    """Train the final model on every row of X, write its files; its ``final`` record."""
+    """Train joint ``joint``'s final model (``train.final_model``) to ``milestone`` epochs.
+
+    Fitted on every used cycle, after a k-fold evaluation's usual practice; resumed from the
+    ``final_state.npz`` beside ``previous`` (the previous milestone's folder), or fresh.
+    Writes ``final_state.npz``, ``final.keras`` and, last, ``final.json`` (its ``final``
+    record of ``metrics.json``) into ``out_dir``, checkpointing as :func:`train_folds`.
+    """
+    _check_job(joint, milestone, cfg, DEFAULT_MAX_MEMBERS)
+    joint, milestone = int(joint), int(milestone)
+    X, Y_joint = used_cycles(X, Y_joint, cfg.n_splits)
+    _keras_backend(cfg, threads)
     from paperrepro.learning import stacked as st
 
-    member, joint = start.settings.n_splits * start.settings.n_repeats, start.settings.joint
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "final.json").unlink(missing_ok=True)
+    _clean_temporaries(out_dir, ["final_state.npz", "final.keras", "final.json", "checkpoint*.npz"])
+    settings = state_settings(joint, cfg, X, Y_joint)
+    member = cfg.n_splits * cfg.n_repeats
+    start = start_final_state(previous, settings, milestone, member)
+    checkpoints = Checkpoints(out_dir, cfg.checkpoint_minutes)  # checkpoint{F}-{F}.npz
+    start = checkpoints.resume(start, milestone)
     rows = np.arange(len(X))[None]  # (1, n_used): one member, every cycle
     model = st.compile_stacked(st.stacked_model(1), cfg.learning_rate, len(X), FINAL_OPTIMIZER)
-    group = slice(member, member + 1)
     report = _progress(
-        joint, group, start.epochs_done, milestone, len(X), f"final model (member {member})"
+        joint,
+        start.fold_range,
+        start.epochs_done,
+        milestone,
+        len(X),
+        f"final model (member {member})",
     )
     t0 = time.perf_counter()
-    state = train_group(model, start, X, Y_joint, rows, milestone, report)
+    state = train_group(model, start, X, Y_joint, rows, milestone, report, checkpoints)
     seconds = time.perf_counter() - t0
     write_final_model(out_dir, state)
     mse = evaluate_folds(state, X, Y_joint, rows, [slice(0, 1)])[0]
-    return final_metrics(state, cfg, member, mse, seconds)
+    record = final_metrics(state, cfg, member, mse, seconds)
+    write_text(out_dir / "final.json", json.dumps(record, indent=2) + "\n")
+    checkpoints.clear()
+    return record
+
+
+def gather_joint(
+    out_dir: str | os.PathLike[str],
+    chunk_dirs: list[str | os.PathLike[str]],
+    final: str | os.PathLike[str] | None = None,
+) -> dict:
+    """Join a joint's chunks at one milestone into its ``metrics.json`` and ``loss.csv``.
+
+    ``chunk_dirs`` hold each chunk's ``metrics.json`` and ``state.npz`` (:func:`train_folds`),
+    in any order; together they must be the joint's folds 0..F-1, each once, all at the same
+    epochs. ``final`` is the final model's ``final.json`` (:func:`train_final`), or None
+    (then a stale ``final.keras``, ``final_state.npz`` and ``final.json`` in ``out_dir`` are
+    removed, which these metrics would not describe). The record is a chunk's with the folds
+    of all, their means and standard deviations over all folds, the times summed, and
+    ``chunks`` (each chunk's folds and times). Raises :class:`TrainingError` (one line) for a
+    missing or inconsistent chunk.
+    """
+    out_dir = Path(out_dir)
+    records, histories = [], []
+    for folder in map(Path, chunk_dirs):
+        path = folder / "metrics.json"
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise TrainingError(f"{path}: no chunk metrics ({exc}): run its training job") from None
+        state = TrainingState.load(folder)
+        first = record["folds"][0]["fold"]
+        if state.fold_range != range(first, first + len(record["folds"])):
+            raise TrainingError(
+                f"{folder}: state of folds {state.fold_range} beside metrics of folds from "
+                f"{first}: expected one job's outputs"
+            )
+        records.append(record)
+        histories.append(state)
+    order = np.argsort([r["folds"][0]["fold"] for r in records])
+    records = [records[k] for k in order]
+    histories = [histories[k] for k in order]
+    folds = [f for r in records for f in r["folds"]]
+    if [f["fold"] for f in folds] != list(range(len(folds))):
+        raise TrainingError(
+            f"{out_dir}: chunks hold folds {[f['fold'] for f in folds]}: expected each of "
+            f"0..{len(folds) - 1} once"
+        )
+    fixed = {k: v for k, v in records[0].items() if k not in _PER_CHUNK}
+    for record in records[1:]:
+        differs = [k for k, v in fixed.items() if record.get(k) != v]
+        if differs:
+            raise TrainingError(
+                f"{out_dir}: chunks differ in {differs}: expected one joint and milestone"
+            )
+    values = {k: np.array([f[k] for f in folds]) for k in ("train_mse_rad2", "test_mse_rad2")}
+    train_seconds = sum(r["train_seconds"] for r in records)
+    member_steps = sum(r["member_steps_per_second"] * r["train_seconds"] for r in records)
+    stacked_steps = sum(r["steps_per_second"] * r["train_seconds"] for r in records)
+    metrics = {
+        **fixed,
+        "folds": folds,
+        "train_mse_rad2": _summary(values["train_mse_rad2"]),
+        "train_rmse_rad": _summary(np.sqrt(values["train_mse_rad2"])),
+        "test_mse_rad2": _summary(values["test_mse_rad2"]),
+        "test_rmse_rad": _summary(np.sqrt(values["test_mse_rad2"])),
+        "wall_seconds": sum(r["wall_seconds"] for r in records),
+        "train_seconds": train_seconds,
+        "steps_per_second": stacked_steps / train_seconds if train_seconds else 0.0,
+        "member_steps_per_second": member_steps / train_seconds if train_seconds else 0.0,
+        "us_per_member_step": train_seconds / member_steps * 1e6 if member_steps else 0.0,
+        "chunks": [
+            {
+                "folds": [r["folds"][0]["fold"], r["folds"][-1]["fold"]],
+                "wall_seconds": r["wall_seconds"],
+                "train_seconds": r["train_seconds"],
+            }
+            for r in records
+        ],
+    }
+    if final is not None:
+        path = Path(final)
+        try:
+            metrics["final"] = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise TrainingError(f"{path}: no final model record ({exc})") from None
+    else:
+        for name in ("final.keras", "final_state.npz", "final.json"):
+            (out_dir / name).unlink(missing_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    history = np.concatenate([h.loss_history for h in histories], axis=1)
+    write_text(out_dir / "loss.csv", _loss_csv(history))
+    write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    return metrics
+
+
+# What differs from chunk to chunk of one joint and milestone (gather_joint sums or joins it).
+_PER_CHUNK = {
+    "folds",
+    "train_mse_rad2",
+    "train_rmse_rad",
+    "test_mse_rad2",
+    "test_rmse_rad",
+    "wall_seconds",
+    "train_seconds",
+    "steps_per_second",
+    "member_steps_per_second",
+    "us_per_member_step",
+}
+
+
+def train_joint(
+    X: np.ndarray,
+    Y_joint: np.ndarray,
+    joint: int,
+    cfg: TrainConfig,
+    milestone: int,
+    previous: str | os.PathLike[str] | None,
+    out_dir: str | os.PathLike[str],
+    *,
+    threads: int = 1,
+    max_members: int = DEFAULT_MAX_MEMBERS,
+) -> dict:
+    """Every job of joint ``joint`` at ``milestone`` in this process, as the workflow lays
+    them out in ``out_dir`` (the milestone's folder): each chunk of ``train.folds_per_job``
+    folds (:func:`train_folds`, into ``out_dir/folds{a}-{b}/``, resumed from the same
+    chunk's folder under ``previous``, the previous milestone's folder, or fresh if None),
+    the final model if ``train.final_model`` (:func:`train_final`), then
+    :func:`gather_joint`. Returns the joint's metrics.
+    """
+    out_dir = Path(out_dir)
+    if cfg.final_model and previous is not None:
+        previous_final_state(previous)  # refused before any training
+    chunk_dirs = []
+    for chunk in fold_chunks(cfg.n_splits * cfg.n_repeats, cfg.folds_per_job):
+        chunk_dirs.append(out_dir / chunk_name(chunk))
+        train_folds(
+            X,
+            Y_joint,
+            joint,
+            cfg,
+            milestone,
+            None if previous is None else Path(previous) / chunk_name(chunk),
+            chunk_dirs[-1],
+            folds=chunk,
+            models_dir=out_dir,
+            threads=threads,
+            max_members=max_members,
+        )
+    final = None
+    if cfg.final_model:
+        train_final(X, Y_joint, joint, cfg, milestone, previous, out_dir, threads=threads)
+        final = out_dir / "final.json"
+    return gather_joint(out_dir, chunk_dirs, final)
 
 
 __all__ = [
+    "CALL_EPOCHS",
     "DEFAULT_MAX_MEMBERS",
+    "Checkpoints",
     "TrainingError",
     "evaluate_folds",
     "final_metrics",
+    "gather_joint",
     "joint_metrics",
     "load_joint",
     "start_final_state",
     "start_state",
     "state_settings",
+    "train_final",
+    "train_folds",
     "train_group",
     "train_joint",
     "used_cycles",

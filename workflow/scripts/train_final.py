@@ -1,0 +1,43 @@
+"""Train one joint's final model (train.final_model) up to one epoch milestone
+(results/{exp}/models/joint{j}/epochs{E}/final.keras, final_state.npz, final.json)."""
+
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from snakemake.script import snakemake
+
+sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
+
+from paperrepro.config import TrainConfig, build  # noqa: E402
+from paperrepro.learning.backend import configure, without_tensorflow  # noqa: E402
+
+execution = snakemake.config["paperrepro_execution"]  # as train_joint.py
+cfg = build(
+    TrainConfig,
+    {**snakemake.params.train, "folds_per_job": None, "final_model": True, **execution},
+    "train",
+)
+configure(cfg.backend, snakemake.threads)  # before Keras starts, as train_joint.py
+if cfg.backend == "jax":
+    without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
+
+from paperrepro.io import log_to_stderr  # noqa: E402
+from paperrepro.learning.trainer import load_joint, train_final  # noqa: E402
+
+log_to_stderr()
+
+joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
+X, Y = load_joint(snakemake.input.dataset, joint)
+previous = snakemake.input.previous
+train_final(
+    X,
+    Y,
+    joint,
+    cfg,
+    milestone,
+    Path(previous[0]).parent if previous else None,  # the previous milestone's folder
+    Path(snakemake.output.record).parent,
+    threads=snakemake.threads,
+)
