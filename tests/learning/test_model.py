@@ -151,3 +151,33 @@ def test_adam_state_round_trips_through_the_public_optimizer_api() -> None:
         assert np.array_equal(k_velocity[name], velocity[name][1])
     with pytest.raises(ValueError, match=r"of shape \(3, 240\): expected \(2, 240\)"):
         st.set_adam_state(other, 0, momentum, {**velocity, "b3": np.zeros((3, 240))})
+
+
+def test_a_jax_process_saves_and_loads_models_without_tensorflow(tmp_path) -> None:
+    # What the workflow's JAX jobs do (backend.without_tensorflow): Keras then saves with
+    # plain file IO, the same weights, and a fresh process loads them.
+    code = f"""
+import sys
+from paperrepro.learning.backend import configure, without_tensorflow
+configure("jax", 1)
+without_tensorflow()
+import keras, numpy as np
+from paperrepro.learning.model import compile_table4, table4_model
+model = table4_model(7)
+compile_table4(model, 0.001)
+keras.saving.save_model(model, {str(tmp_path / "m.keras")!r})
+again = keras.saving.load_model({str(tmp_path / "m.keras")!r})
+same = all(np.array_equal(a, b) for a, b in zip(model.get_weights(), again.get_weights()))
+try:
+    import tensorflow
+    refused = False
+except ImportError:
+    refused = True
+print(same, refused, sys.modules.get("tensorflow") is None)
+"""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert run.stdout.split() == ["True", "True", "True"], run.stdout

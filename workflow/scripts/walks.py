@@ -9,9 +9,11 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
-from paperrepro.learning.backend import configure  # noqa: E402
+from paperrepro.learning.backend import configure, without_tensorflow  # noqa: E402
 
 configure(snakemake.params.backend, snakemake.threads)  # before anything imports Keras
+if snakemake.params.backend == "jax":
+    without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
 
 from paperrepro.config import EvalSetup, build  # noqa: E402
 from paperrepro.experiments.evaluation import run_walks  # noqa: E402

@@ -79,6 +79,32 @@ def configure(backend: str, threads: int) -> None:
         os.environ.pop("XLA_FLAGS", None)
 
 
+class _NoTensorFlow:
+    """A meta-path finder that refuses ``tensorflow`` and its submodules."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name == "tensorflow" or name.startswith("tensorflow."):
+            raise ImportError(f"{name}: kept out of this JAX process (backend.without_tensorflow)")
+        return None
+
+
+def without_tensorflow() -> None:
+    """Keep TensorFlow out of this process (a job on the JAX backend).
+
+    Keras' saving and loading import TensorFlow only to probe for its file system layer
+    (``tf.io.gfile``); without it they use plain file IO. The probe's import cost 2.2 s of
+    CPU (7 s of wall time under load) per process here, the first time a job saved a model,
+    and the saved files are the same but for the date and object ids Keras writes into every
+    archive. After this call ``import tensorflow`` raises ImportError, which Keras' probe
+    takes as "not installed". Raises :class:`BackendError` if TensorFlow is already imported.
+    """
+    if sys.modules.get("tensorflow") is not None:
+        raise BackendError("tensorflow is already imported: call without_tensorflow() first")
+    if not any(isinstance(f, _NoTensorFlow) for f in sys.meta_path):
+        sys.meta_path.insert(0, _NoTensorFlow())
+
+
 def current_backend() -> str | None:
     """The backend of the imported Keras, or None if Keras is not imported yet."""
     if "keras" not in sys.modules:
@@ -88,4 +114,4 @@ def current_backend() -> str | None:
     return keras.backend.backend()
 
 
-__all__ = ["BACKENDS", "BackendError", "configure", "current_backend"]
+__all__ = ["BACKENDS", "BackendError", "configure", "current_backend", "without_tensorflow"]
