@@ -228,3 +228,25 @@ def log_to_stderr(quiet: Iterable[str] = ()) -> None:
         root.addHandler(handler)
     handler.quiet = tuple(quiet)
     logging.getLogger("paperrepro").setLevel(logging.INFO)
+
+
+def source_commit(directory: str | os.PathLike[str]) -> str:
+    """Which source made an output: ``commit <sha>`` of the git checkout holding
+    ``directory``, with ``, with uncommitted changes`` if tracked files differ from it, or
+    ``no git commit`` outside a checkout (or without git)."""
+    import subprocess
+
+    def git(*args: str) -> str | None:
+        try:
+            run = subprocess.run(
+                ["git", "-C", str(directory), *args], capture_output=True, text=True, timeout=30
+            )
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return run.stdout.strip() if run.returncode == 0 else None
+
+    sha = git("rev-parse", "HEAD")
+    if not sha:
+        return "no git commit"
+    changed = git("status", "--porcelain", "--untracked-files=no")
+    return f"commit {sha}" + (", with uncommitted changes" if changed else "")

@@ -11,6 +11,7 @@ if TYPE_CHECKING:
 
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
+from paperrepro.io import source_commit  # noqa: E402
 from paperrepro.report.report import FigureLinks, ReportInputs, build_report, write_report  # noqa: E402
 from paperrepro.report.tables import (  # noqa: E402
     rmse_by_milestone,
@@ -49,5 +50,7 @@ inputs = ReportInputs(
     table5_epochs=p.table5_epochs,
     figures=FigureLinks(*[link(f) for f in i.figures]),
     decisions_link=link(p.decisions),
+    # The checkout this job ran in (not a param: a new commit alone reruns nothing).
+    source=source_commit(snakemake.scriptdir),
 )
 write_report(snakemake.output.report, build_report(inputs))

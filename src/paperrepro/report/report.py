@@ -89,6 +89,7 @@ class ReportInputs:
     table5_epochs: int
     figures: FigureLinks
     decisions_link: str
+    source: str = ""  # the code that made it, e.g. "commit <sha>" (io.source_commit)
 
     def __post_init__(self) -> None:
         m = len(self.epochs)
@@ -557,6 +558,7 @@ def build_report(inputs: ReportInputs) -> str:
         "models for the crawl of a 12-DoF sprawling quadruped (Applied Sciences 2023, 13(4), "
         f"2658). Our choices where the paper is silent or inconsistent: "
         f"[decisions]({inputs.decisions_link}).",
+        *([f"Made by this repository's code at {inputs.source}."] if inputs.source else []),
         tolerance_statement(tol),
         "## Comparison with the paper",
         f"{judged.count(MATCH)} of {len(judged)} judged quantities match, "
