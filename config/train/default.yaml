@@ -1,6 +1,6 @@
 # Per-joint MLPs of Table 4, RepeatedKFold over an epoch sweep.
 backend: jax
-epochs: [50, 200]               # milestones; the paper profile sweeps 100-10000
+epochs: [10, 25, 50, 100, 200, 400]  # milestones (Fig. 6-8); the paper profile sweeps 100-10000
 batch_size: 1                 # paper: 1
 learning_rate: 0.001          # Keras' Adam default
 n_splits: 4

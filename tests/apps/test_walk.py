@@ -67,7 +67,7 @@ def test_pm_with_a_missing_model_is_one_line(python_m, tmp_path: Path) -> None:
     assert run.returncode == 2
     last = run.stderr.strip().splitlines()[-1]
     assert last.startswith("paperrepro.walk: joint 0 (leg1_coxa): no model file ")
-    assert "joint0/epochs200/fold0.keras" in last
+    assert "joint0/epochs400/fold0.keras" in last
 
 
 def test_pm_prints_the_walks_json(python_m, tiny_results: Path) -> None:
