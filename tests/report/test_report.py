@@ -273,3 +273,26 @@ def test_report_gives_the_learnability_floor_and_the_miqps_assignments(inputs, h
     assert has_row(text, ["x", "30", "30.0"])
     assert has_row(text, ["stride 0.100 m, shift 15", "10", "10.0"])
     assert has_row(text, ["3 others", "30", "30.0"])
+
+
+def test_report_names_the_code_it_was_made_by(inputs, tmp_path):
+    import subprocess
+
+    from paperrepro.io import source_commit
+
+    sha = "0123456789abcdef0123456789abcdef01234567"
+    made = build_report(dataclasses.replace(inputs, source=f"commit {sha}"))
+    assert f"Made by this repository's code at commit {sha}." in made
+    assert "Made by" not in build_report(inputs)  # no source given, no line
+    assert source_commit(tmp_path) == "no git commit"
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    (repo / "a.txt").write_text("a")
+    subprocess.run([*git, "add", "a.txt"], check=True)
+    subprocess.run([*git, "commit", "-qm", "a"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    assert source_commit(repo) == f"commit {head.strip()}"
+    (repo / "a.txt").write_text("b")
+    assert source_commit(repo) == f"commit {head.strip()}, with uncommitted changes"
