@@ -277,7 +277,7 @@ def test_walk_options_read_values_as_overrides_do() -> None:
     options, cfg = parse_args(["goal=[1e-1,0]", "start=[0, 0.05]", "trial=2", "models=a b/c"])
     assert options.goal == (0.1, 0.0) and options.start == (0.0, 0.05)
     assert options.trial == 2 and options.models == "a b/c" and options.method == "cm"
-    assert options.epochs == 200 and cfg.exp == "default"
+    assert options.epochs == 400 and cfg.exp == "default"  # the milestone nearest eval.epochs
     for args, text in [
         (["goal=[0,"], "cannot parse override 'goal=[0,'"),
         (["method=cm,pm"], "override 'method=cm,pm': sweeps are not supported"),
