@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from paperrepro.experiments.cycles import PAPER_CYCLES
-from paperrepro.learning.backend import configure
+from paperrepro.learning.backend import configure, without_tensorflow
 from paperrepro.robot.model import N_JOINTS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -129,6 +129,7 @@ def run_baseline(steps: int, threads: int) -> dict:
 def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
     """In this process: one workflow training job, ``train_joint`` of joint ``joint``."""
     configure("jax", threads)
+    without_tensorflow()  # as the workflow's training script
     from paperrepro.config import TrainConfig
     from paperrepro.learning.trainer import train_joint
 
@@ -149,6 +150,8 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
         random_state=1,
         seed=0,
         final_model=False,
+        folds_per_job=None,
+        checkpoint_minutes=None,
     )
     cpu = time.process_time()
     metrics = train_joint(X, Y, joint, cfg, epochs, None, out, threads=threads)
