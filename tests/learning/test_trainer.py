@@ -334,6 +334,30 @@ def test_is_deterministic_and_seeded(tmp_path: Path, data, four_epochs: Path) ->
     assert not np.array_equal(a["W3"], b["W3"])
 
 
+def kill_at(code: str, marker: str) -> None:
+    """Run ``code`` in a fresh Python and SIGKILL it once a line of its stdout has ``marker``."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+    try:
+        seen: list[str] = []
+        deadline = time.monotonic() + 240
+        while not any(marker in line for line in seen):
+            assert time.monotonic() < deadline and proc.poll() is None, seen
+            with contextlib.suppress(queue.Empty):
+                seen.append(lines.get(timeout=1))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+    assert proc.returncode == -signal.SIGKILL
+
+
 KILLABLE = """
     import sys, time
     sys.path.insert(0, {tests!r})
@@ -362,26 +386,7 @@ def test_killed_job_leaves_no_outputs_and_rerun_matches(tmp_path: Path, four_epo
     out = tmp_path / "epochs4"
     tests = str(Path(__file__).parent)
     code = textwrap.dedent(KILLABLE.format(tests=tests, stall=True, out=str(out)))
-    proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
-    )
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
-    try:
-        seen: list[str] = []
-        deadline = time.monotonic() + 240
-        while not any("epoch 1/4" in line for line in seen):
-            assert time.monotonic() < deadline and proc.poll() is None, seen
-            with contextlib.suppress(queue.Empty):
-                seen.append(lines.get(timeout=1))
-        os.kill(proc.pid, signal.SIGKILL)  # the job is inside fit, after its first epoch
-        proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-    assert proc.returncode == -signal.SIGKILL
+    kill_at(code, "epoch 1/4")  # the job is inside fit, after its first epoch
     leftovers = sorted(str(p.relative_to(out)) for p in out.rglob("*")) if out.exists() else []
     finals = {"metrics.json", "loss.csv", CHUNK, *(f"fold{f}.keras" for f in range(4))}
     done = {f"{CHUNK}/state.npz", f"{CHUNK}/metrics.json", *finals - {CHUNK}}
@@ -562,26 +567,7 @@ def test_a_job_killed_inside_a_milestone_resumes_from_its_checkpoint_exactly(
     out = tmp_path / "epochs60" / CHUNK
     tests = str(Path(__file__).parent)
     code = textwrap.dedent(CHECKPOINTED.format(tests=tests, stall=True, out=str(out)))
-    proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
-    )
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
-    try:
-        seen: list[str] = []
-        deadline = time.monotonic() + 240
-        while not any("checkpoint: folds 2-3 at epoch 30" in line for line in seen):
-            assert time.monotonic() < deadline and proc.poll() is None, seen
-            with contextlib.suppress(queue.Empty):
-                seen.append(lines.get(timeout=1))
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-    assert proc.returncode == -signal.SIGKILL
+    kill_at(code, "checkpoint: folds 2-3 at epoch 30")
     assert sorted(p.name for p in out.iterdir()) == ["checkpoint0-1.npz", "checkpoint2-3.npz"]
     assert TrainingState.load(out / "checkpoint0-1.npz").epochs_done == 60
     assert TrainingState.load(out / "checkpoint2-3.npz").epochs_done == 30
