@@ -358,7 +358,9 @@ def kill_at(code: str, marker: str) -> None:
     assert proc.returncode == -signal.SIGKILL
 
 
-KILLABLE = """
+# A training job in a fresh Python that prints its progress lines and, with {stall}, stalls
+# (until killed) at the first line holding {marker}; {job} is the training call.
+STALLING = """
     import sys, time
     sys.path.insert(0, {tests!r})
     from paperrepro.learning.backend import configure
@@ -372,14 +374,17 @@ KILLABLE = """
         def emit(self, record):
             line = record.getMessage()
             print(line, flush=True)
-            if {stall} and "epoch 1/" in line:
-                time.sleep(600)  # stalls inside fit, mid-training, until killed
+            if {stall} and {marker!r} in line:
+                time.sleep(600)
 
     logging.getLogger("paperrepro").addHandler(Stall())
     logging.getLogger("paperrepro").setLevel(logging.INFO)
-    t.train_joint(X, Y[:, :, t.JOINT], t.JOINT, t.small_config(), 4, None, {out!r})
+    {job}
     print("finished", flush=True)
 """
+KILLABLE = STALLING.replace("{marker!r}", repr("epoch 1/")).replace(  # inside fit
+    "{job}", "t.train_joint(X, Y[:, :, t.JOINT], t.JOINT, t.small_config(), 4, None, {out!r})"
+)
 
 
 def test_killed_job_leaves_no_outputs_and_rerun_matches(tmp_path: Path, four_epochs: Path) -> None:
@@ -533,29 +538,13 @@ def test_weights_do_not_depend_on_the_chunking(tmp_path: Path, data) -> None:
         assert_same_member(got, want, f"fold {f}")
 
 
-CHECKPOINTED = """
-    import sys, time
-    sys.path.insert(0, {tests!r})
-    from paperrepro.learning.backend import configure
-    configure("jax", 1)
-    import test_trainer as t
-    X, Y = t.small_dataset()
-
-    import logging
-
-    class Stall(logging.Handler):
-        def emit(self, record):
-            line = record.getMessage()
-            print(line, flush=True)
-            if {stall} and "checkpoint: folds 2-3 at epoch 30" in line:
-                time.sleep(600)  # stalls mid-milestone, in the second group, until killed
-
-    logging.getLogger("paperrepro").addHandler(Stall())
-    logging.getLogger("paperrepro").setLevel(logging.INFO)
-    cfg = t.small_config(checkpoint_minutes=1e-6)  # a checkpoint after every call
-    t.train_folds(X, Y[:, :, t.JOINT], t.JOINT, cfg, 60, None, {out!r}, max_members=2)
-    print("finished", flush=True)
-"""
+CHECKPOINTED = STALLING.replace(  # mid-milestone, in the second group
+    "{marker!r}", repr("checkpoint: folds 2-3 at epoch 30")
+).replace(
+    "{job}",
+    "cfg = t.small_config(checkpoint_minutes=1e-6)  # a checkpoint after every call\n    "
+    "t.train_folds(X, Y[:, :, t.JOINT], t.JOINT, cfg, 60, None, {out!r}, max_members=2)",
+)
 
 
 def test_a_job_killed_inside_a_milestone_resumes_from_its_checkpoint_exactly(
