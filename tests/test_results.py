@@ -55,3 +55,11 @@ def test_the_staleness_check_sees_a_changed_key_but_not_an_execution_key() -> No
     assert results_config(recut) == results_config(current)
     old = {**current, "train": {k: v for k, v in current["train"].items() if k != "folds_per_job"}}
     assert results_config(old) == results_config(current)  # made before the key existed
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_published_links_resolve(name: str) -> None:
+    folder = PUBLISHED / name
+    for page in folder.glob("*.md"):
+        for target in re.findall(r"\]\(([^)#:]+)\)", page.read_text()):
+            assert (page.parent / target).exists(), f"{page}: link {target} leads nowhere"

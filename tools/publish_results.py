@@ -8,7 +8,8 @@ never models, states, runs or walks, and writes ``README.md`` beside them: the c
 command, the wall time, the machine and what is there (a run still going or stopped is
 published as what it has, and says so: ``--note``). The commit is the one the report names
 (``Made by this repository's code at commit ...``); a report made before reports named
-their commit gets that line from ``--commit``, and the README says it was added here.
+their commit gets that line from ``--commit``, and the README says it was added here. The
+report's links into the repository are rewritten for its new folder.
 ``tests/test_results.py`` checks that the published config is the repository's.
 """
 
@@ -90,7 +91,9 @@ def publish(
     added = False
     report = dest / "report.md"
     if report.is_file():
-        text = report.read_text()
+        # links to the repository, relative to results/NAME/, one folder deeper here
+        text = report.read_text().replace("](../../", "](../../../")
+        report.write_text(text)
         named = COMMIT.search(text)
         if named and commit and named.group(1) != commit:
             raise SystemExit(f"{report}: names commit {named.group(1)}, not --commit {commit}")
