@@ -52,7 +52,7 @@ N_SPLITS = 4  # the paper's RepeatedKFold
 STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fold
 MEMBERS = (1, 2, 4, 8, 16, 32)
 JOBS = 2  # training jobs at once: snakemake -c2 on the two cores
-JOB_EPOCHS = 150  # the default profile's second milestone trains 150 epochs (50 -> 200)
+JOB_EPOCHS = 200  # the default profile's last milestone trains 200 epochs (200 -> 400)
 RATE = re.compile(r"\(([\d,]+) member-steps/s")
 
 

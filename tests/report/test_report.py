@@ -296,3 +296,25 @@ def test_report_names_the_code_it_was_made_by(inputs, tmp_path):
     assert source_commit(repo) == f"commit {head.strip()}"
     (repo / "a.txt").write_text("b")
     assert source_commit(repo) == f"commit {head.strip()}, with uncommitted changes"
+
+
+def test_the_saturation_milestone_is_judged_against_the_papers(inputs):
+    # Milestones 50, 200 and 5000 (the paper's): RMSE falls to 200 and stays there.
+    assert inputs.epochs == (50, 200, 5000)
+    rmse = np.full((12, 3, 4), 0.02)
+    rmse[:, 0] = 0.04
+    row = rows_by_quantity(dataclasses.replace(inputs, rmse=rmse))[
+        "Fig. 6: epochs from which held-out RMSE saturates"
+    ]
+    assert (row.paper, row.ours, row.rule) == (5000, 200, "exact")
+    assert judge(row, 0.5) == "differs"
+    text = build_report(dataclasses.replace(inputs, rmse=rmse))
+    assert "Held-out RMSE saturates from 200 epochs on" in text
+    falling = np.linspace(0.05, 0.02, len(inputs.epochs))[None, :, None] * np.ones((12, 1, 4))
+    row = rows_by_quantity(dataclasses.replace(inputs, rmse=falling))[
+        "Fig. 6: epochs from which held-out RMSE saturates"
+    ]
+    assert row.ours is None and judge(row, 0.5) == "n/a"
+    assert "no saturation by the last milestone" in build_report(
+        dataclasses.replace(inputs, rmse=falling)
+    )

@@ -254,3 +254,20 @@ def test_table5_gives_cms_t_under_both_miqp_solvers(walks, summary, has_row):
     cells = ["1", "8.0000", "7.0", "32.0000", "500.0", "8.0000", "7.0", "68.0000", "500.0"]
     assert has_row(text, cells), text
     assert "CM under SCIP: not walked" in table5_markdown(table5(cm, pm))
+
+
+def test_saturation_milestone_is_where_the_curve_stays_within_the_band():
+    from paperrepro.report.tables import saturation_milestone
+
+    epochs = [100, 500, 1000, 2500, 5000, 7500, 10000]
+    # The paper1 run's means: 500 is 11% above the least, 1000 on are within 4%.
+    means = [0.02606, 0.02059, 0.01894, 0.01851, 0.01919, 0.01919, 0.01879]
+    assert saturation_milestone(epochs, means) == 1000
+    assert saturation_milestone(epochs, means, rel=0.15) == 500
+    # A rise out of the band at 7500 leaves only the last milestone in it: no saturation shown.
+    assert saturation_milestone(epochs, [*means[:5], 0.01990, 0.01879]) is None
+    assert saturation_milestone(epochs, [*means[:6], 0.0200]) is None  # out of it at the end
+    assert saturation_milestone([10, 25, 50, 100], [0.08, 0.05, 0.035, 0.03]) is None  # falling
+    assert saturation_milestone([10, 25, 50], [0.03, 0.03, 0.03]) == 10  # flat from the start
+    with pytest.raises(ValueError, match="expected one finite value per milestone"):
+        saturation_milestone([10, 25], [0.03, float("nan")])

@@ -27,6 +27,7 @@ from paperrepro import paper
 from paperrepro.io import write_text
 from paperrepro.report.tables import (
     MISSING,
+    SATURATION_REL,
     Summary,
     extremes_row,
     finite_stats,
@@ -36,6 +37,7 @@ from paperrepro.report.tables import (
     milestone_matrix,
     mse_overall,
     rmse_overall,
+    saturation_milestone,
     t_ratio,
     table5_markdown,
     table6_markdown,
@@ -303,6 +305,7 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
             float(rmse[-1]),
             f"{at}; {printed}, read as an RMSE (the word root)",
         ),
+        _saturation_row(epochs, inputs.rmse),
         Comparison(
             "Fig. 6: sd over folds of the RMSE (rad)",
             paper.RMSE_SATURATION_SD,
@@ -414,6 +417,42 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
     )
 
 
+def _saturation_row(epochs: Sequence[int], rmse: np.ndarray) -> Comparison:
+    """The milestone from which held-out RMSE stays within 5% of its least, against the
+    paper's 5000 epochs (judged only when 5000 is among our milestones)."""
+    overall, _ = rmse_overall(rmse)
+    rule: Rule = "exact" if paper.RMSE_SATURATION_EPOCHS in epochs else "reference"
+    found = saturation_milestone(epochs, overall)
+    note = (
+        f"first milestone from which every milestone's mean held-out RMSE is within "
+        f"{SATURATION_REL:.0%} of the least"
+        + ("" if found is not None else "; none before the last: no saturation shown")
+    )
+    return Comparison(
+        "Fig. 6: epochs from which held-out RMSE saturates",
+        paper.RMSE_SATURATION_EPOCHS,
+        found,
+        note,
+        rule,
+    )
+
+
+def _saturation_sentence(epochs: Sequence[int], overall: np.ndarray) -> str:
+    least = int(np.argmin(overall))
+    found = saturation_milestone(epochs, overall)
+    if found is None:
+        return (
+            f"Held-out RMSE shows no saturation by the last milestone: only {epochs[-1]} "
+            f"epochs are within {SATURATION_REL:.0%} of the least ({fmt(overall[least], 5)} "
+            f"rad at {epochs[least]} epochs)."
+        )
+    return (
+        f"Held-out RMSE saturates from {found} epochs on: every milestone from there is within "
+        f"{SATURATION_REL:.0%} of the least ({fmt(overall[least], 5)} rad at {epochs[least]} "
+        f"epochs); the paper says {paper.RMSE_SATURATION_EPOCHS}."
+    )
+
+
 def _training_markdown(epochs: Sequence[int], rmse: np.ndarray) -> str:
     overall, sd = rmse_overall(rmse)
     mse, mse_sd = mse_overall(rmse)
@@ -431,7 +470,10 @@ def _training_markdown(epochs: Sequence[int], rmse: np.ndarray) -> str:
         f"the word root reads it as an RMSE of {paper.FIG6_RMSE_READING_RAD:g} rad (MSE "
         f"{paper.FIG6_RMSE_READING_MSE_RAD2:.2g} rad²). Both are judged above and drawn in "
         "Figure 6. Per milestone, over all joints and folds (sd: over folds of the joints' "
-        "mean; a fold's MSE is its RMSE squared):\n\n" + markdown_table(header, rows)
+        "mean; a fold's MSE is its RMSE squared):\n\n"
+        + markdown_table(header, rows)
+        + "\n"
+        + _saturation_sentence(epochs, overall)
     )
 
 

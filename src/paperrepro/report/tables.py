@@ -134,6 +134,27 @@ def rmse_overall(rmse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rmse.mean(axis=(0, 2)), rmse.mean(axis=0).std(axis=1)
 
 
+SATURATION_REL = 0.05  # a milestone is saturated within 5% of the least mean held-out RMSE
+
+
+def saturation_milestone(
+    epochs: Sequence[int], means: Sequence[float], rel: float = SATURATION_REL
+) -> int | None:
+    """The first milestone from which every milestone's mean held-out RMSE is within ``rel``
+    of the least (``(1 + rel) * least``), or None when only the last milestone is: a curve
+    still falling at its end shows no saturation.
+
+    A relative band, not one of the spread over folds, so that the answer does not tighten as
+    the folds grow from the paper1 profile's 4 to the paper's 960.
+    """
+    means = np.asarray(means, dtype=float)
+    if len(epochs) != len(means) or not len(means) or not np.isfinite(means).all():
+        raise ValueError(f"means {means.tolist()}: expected one finite value per milestone")
+    inside = means <= (1.0 + rel) * means.min()
+    first = len(means) - int(np.argmin(inside[::-1])) if not inside.all() else 0
+    return int(epochs[first]) if first < len(means) - 1 else None
+
+
 def mse_overall(rmse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per milestone, the held-out MSE (rad^2) over all joints and folds and its standard
     deviation over folds (of the mean over joints); ``rmse (12, milestones, folds)``, rad.
