@@ -55,6 +55,14 @@ def test_the_staleness_check_sees_a_changed_key_but_not_an_execution_key() -> No
     assert results_config(recut) == results_config(current)
     old = {**current, "train": {k: v for k, v in current["train"].items() if k != "folds_per_job"}}
     assert results_config(old) == results_config(current)  # made before the key existed
+    # A key added later: a config recorded before it is read at the value that computes what
+    # the code did then (ADDED_KEYS), so it is current only while the key keeps that value.
+    before = {**current, "datagen": dict(current["datagen"])}
+    del before["datagen"]["heading_half_width_deg"]
+    whole = {**current, "datagen": {**current["datagen"], "heading_half_width_deg": 180.0}}
+    sector = {**current, "datagen": {**current["datagen"], "heading_half_width_deg": 40.0}}
+    assert results_config(before) == results_config(whole)
+    assert results_config(before) != results_config(sector)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -225,6 +225,12 @@ class DatagenConfig:
         description="runs one workflow job walks in one process (saves a process start and "
         "the imports per run; changes no run)",
     )
+    heading_half_width_deg: Number = Field(
+        ge=0.0,
+        le=180.0,
+        description="goal headings drawn within this many degrees either side of the "
+        "evaluation walk's direction, eval.start -> eval.goal (180: the whole circle)",
+    )
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -479,6 +485,16 @@ def _check_relations(cfg: Config | WalkSetup | EvalSetup) -> None:
         raise ConfigError(
             f"datagen.min_distance={datagen.min_distance}: expected at most "
             f"datagen.max_distance={datagen.max_distance}"
+        )
+    if (
+        datagen is not None
+        and datagen.heading_half_width_deg < 180.0
+        and isinstance(cfg.eval, EvalConfig)
+        and math.dist(cfg.eval.start, cfg.eval.goal) == 0.0
+    ):
+        raise ConfigError(
+            f"datagen.heading_half_width_deg={datagen.heading_half_width_deg:g}: expected 180 "
+            f"(the whole circle) when eval.start equals eval.goal, which give no direction"
         )
     train = getattr(cfg, "train", None)  # Config
     if train is not None:
@@ -824,12 +840,20 @@ def config_yaml(cfg: Config) -> str:
 # depends on them (tests of each: runs per job in tests/experiments/test_datagen.py and
 # tests/test_workflow.py, folds per job and checkpoints in tests/learning/test_trainer.py).
 EXECUTION_KEYS = ("datagen.runs_per_job", "train.folds_per_job", "train.checkpoint_minutes")
+# Keys added after results were recorded, with the value that computes what the code did
+# before them: a recorded config without one is read with that value.
+ADDED_KEYS = {"datagen.heading_half_width_deg": 180.0}
 
 
 def results_config(data: Mapping[str, Any]) -> dict[str, Any]:
     """A resolved config (as :func:`to_dict` or a saved ``config.yaml`` gives it) without
-    :data:`EXECUTION_KEYS`: what two runs must share to compute the same outputs."""
+    :data:`EXECUTION_KEYS`: what two runs must share to compute the same outputs. A key of
+    :data:`ADDED_KEYS` it lacks gets the value that reproduces the code before the key."""
     kept = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+    for key, value in ADDED_KEYS.items():
+        group, name = key.split(".")
+        if isinstance(kept.get(group), dict):
+            kept[group].setdefault(name, value)
     for key in EXECUTION_KEYS:
         group, name = key.split(".")
         if isinstance(kept.get(group), dict):

@@ -45,6 +45,30 @@ def test_run_zero_is_the_papers_walk_and_others_are_seeded(tiny) -> None:
     np.testing.assert_array_equal(run_start_goal(walk_setup(cfg), cfg.datagen, 1)[1], g1)
 
 
+def test_goal_headings_in_a_sector_round_the_papers_walk_move_only_the_heading() -> None:
+    from paperrepro.experiments.pairs import start_goal
+
+    whole = compose(["datagen.heading_half_width_deg=180"])
+    sector = compose(["datagen.heading_half_width_deg=40"])
+    for run in range(1, 60):
+        s, g = run_start_goal(walk_setup(whole), whole.datagen, run)
+        # 180 draws what the draw did before the key: the whole circle, the same numbers.
+        old = start_goal(whole.datagen.seed, run, 0.2, 1.25)
+        np.testing.assert_array_equal(np.concatenate([s, g]), np.concatenate(old))
+        s40, g40 = run_start_goal(walk_setup(sector), sector.datagen, run)
+        np.testing.assert_array_equal(s40, s)  # same start and distance, only the heading moves
+        assert np.hypot(*(g40 - s40)) == pytest.approx(np.hypot(*(g - s)), abs=1e-12)
+        heading = np.degrees(np.arctan2(*(g40 - s40)[::-1]))  # the walk (0,0)->(0,-0.25): -90
+        assert -130.0 <= heading <= -50.0, (run, heading)
+        # the same uniform draw, scaled into the sector
+        expected = -90.0 + np.degrees(np.arctan2(*(g - s)[::-1])) * 40.0 / 180.0
+        assert heading == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(Exception, match=r"heading_half_width_deg=200"):
+        compose(["datagen.heading_half_width_deg=200"])
+    with pytest.raises(Exception, match=r"^datagen.heading_half_width_deg=40: expected 180"):
+        compose(["datagen.heading_half_width_deg=40", "eval.goal=[0,0]"])
+
+
 def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
     cfg, urdf, _ = tiny
     first = generate_run(walk_setup(cfg), cfg.datagen, 1, urdf)

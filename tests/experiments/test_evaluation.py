@@ -60,6 +60,11 @@ def test_heldout_pairs_are_not_training_runs(cfg) -> None:
     assert np.all((distance >= cfg.datagen.min_distance) & (distance <= cfg.datagen.max_distance))
     with pytest.raises(ConfigError, match=r"^eval.heldout_seed=0: expected a seed other than"):
         compose(["eval.heldout_seed=0"])
+    # Drawn as the training runs are: in their heading sector when they have one.
+    sector = heldout_pairs(compose(["datagen.heading_half_width_deg=30"]))
+    headings = np.degrees(np.arctan2(*(sector[:, 1] - sector[:, 0]).T[::-1]))
+    assert np.all((headings >= -120.0) & (headings <= -60.0)), headings
+    np.testing.assert_array_equal(sector[:, 0], pairs[:, 0])
 
 
 def test_cm_trials_are_recorded_and_repeat_exactly(tmp_path: Path) -> None:

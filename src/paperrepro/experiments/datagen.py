@@ -11,7 +11,9 @@ stream ``datagen.seed`` (:func:`paperrepro.experiments.pairs.start_goal`).
 from __future__ import annotations
 
 import itertools
+import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,7 +61,23 @@ def run_start_goal(
     """Start and goal (m) of run ``run``."""
     if run == 0:
         return np.array(setup.eval.start), np.array(setup.eval.goal)
-    return start_goal(datagen.seed, run, datagen.min_distance, datagen.max_distance)
+    return start_goal(
+        datagen.seed,
+        run,
+        datagen.min_distance,
+        datagen.max_distance,
+        sector=heading_sector(setup.eval.start, setup.eval.goal, datagen),
+    )
+
+
+def heading_sector(
+    start: Sequence[float], goal: Sequence[float], datagen: DatagenConfig
+) -> tuple[float, float]:
+    """The goal headings the runs are drawn in, ``(centre, half)`` (rad): centred on the
+    evaluation walk's direction ``start -> goal``, ``datagen.heading_half_width_deg`` either
+    side (180: the whole circle)."""
+    centre = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    return centre, math.radians(datagen.heading_half_width_deg)
 
 
 def run_chunks(runs: int, runs_per_job: int) -> list[range]:

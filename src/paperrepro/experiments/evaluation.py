@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from paperrepro.config import ConfigError, EvalConfig, EvalSetup
-from paperrepro.experiments.datagen import run_start_goal
+from paperrepro.experiments.datagen import heading_sector, run_start_goal
 from paperrepro.experiments.pairs import start_goal
 from paperrepro.learning.joint_models import choose_folds, load_joint_models
 from paperrepro.planning.planner import CrawlPlanner
@@ -89,9 +89,10 @@ class NoisyTargets:
 def heldout_pairs(setup: EvalSetup) -> np.ndarray:
     """The held-out pairs ``(n, 2, 2)`` (start, goal) in m; none is a training run's."""
     dg, ev = setup.datagen, setup.eval
+    sector = heading_sector(ev.start, ev.goal, dg)  # drawn as the training runs are
     pairs = np.array(
         [
-            start_goal(ev.heldout_seed, i, dg.min_distance, dg.max_distance)
+            start_goal(ev.heldout_seed, i, dg.min_distance, dg.max_distance, sector=sector)
             for i in range(ev.heldout_pairs)
         ]
     ).reshape(-1, 2, 2)
