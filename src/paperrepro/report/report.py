@@ -442,9 +442,9 @@ def _saturation_sentence(epochs: Sequence[int], overall: np.ndarray) -> str:
     found = saturation_milestone(epochs, overall)
     if found is None:
         return (
-            f"Held-out RMSE shows no saturation by the last milestone: only {epochs[-1]} "
-            f"epochs are within {SATURATION_REL:.0%} of the least ({fmt(overall[least], 5)} "
-            f"rad at {epochs[least]} epochs)."
+            f"Held-out RMSE shows no saturation by the last milestone ({epochs[-1]} epochs): "
+            f"no earlier milestone starts a run that stays within {SATURATION_REL:.0%} of the "
+            f"least ({fmt(overall[least], 5)} rad at {epochs[least]} epochs)."
         )
     return (
         f"Held-out RMSE saturates from {found} epochs on: every milestone from there is within "
