@@ -84,3 +84,16 @@ def test_each_training_job_trains_from_the_milestone_before() -> None:
     # The jobs add up to the whole training.
     total = sum(job_member_steps(cfg, 19, e) for e in cfg.train.epochs)
     assert 12 * total == cost(cfg, 19, 17.0)["member_steps"]
+
+
+def test_the_estimate_names_a_published_datasets_count(python_m) -> None:
+    # docs/results/paper1 holds the paper1 run's dataset summary: 2969 cycles of 400 runs.
+    run = python_m("paperrepro.cost", "profile=paper1")
+    assert run.returncode == 0, run.stderr
+    assert _figures(run.stdout)["cycles"] == 2508  # the estimate stays the paper's rate
+    assert (
+        "2508 cycles (the paper's 2508 per 400 runs); "
+        "docs/results/paper1/dataset/summary.json has 2969: cycles=2969"
+    ) in run.stdout
+    given = python_m("paperrepro.cost", "profile=paper1", "cycles=2969")
+    assert _figures(given.stdout)["cycles"] == 2969 and "has 2969" not in given.stdout

@@ -9,7 +9,8 @@ over the twelve joints. Core-hours are member-steps at ``us_per_member_step`` wa
 microseconds each, one core per training job as the training rule runs it. The training
 samples come from ``cycles`` cycles: by default the paper's 2508 cycles per 400 runs, scaled
 to ``datagen.runs`` (a real run's count is ``cycles_kept`` in
-``results/{exp}/dataset/summary.json``); trimmed to a multiple of ``n_splits`` as the trainer
+``results/{exp}/dataset/summary.json``, or in ``docs/results/{exp}/`` for a published run:
+the text then names it, for ``cycles=N``); trimmed to a multiple of ``n_splits`` as the trainer
 trims them, three quarters of them train each fold (``n_splits=4``).
 
 Prints a few lines of text, then as the last stdout line one JSON object with every figure.
@@ -22,13 +23,14 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
 from paperrepro import paper
 from paperrepro.apps.options import help_asked, parse, refuse, usage
-from paperrepro.config import SCHEMA, Config, ConfigError, Integer, Number
+from paperrepro.config import SCHEMA, Config, ConfigError, Integer, Number, default_config_dir
 from paperrepro.jobs import fold_chunks, slices
 from paperrepro.learning.folds import trimmed_size
 from paperrepro.robot.model import N_JOINTS
@@ -109,8 +111,26 @@ def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
     }
 
 
+def measured_cycles(exp: str) -> tuple[str, int] | None:
+    """The cycle count a built or published dataset of experiment ``exp`` recorded
+    (``results/{exp}/`` first, then ``docs/results/{exp}/``): where, and how many."""
+    root = default_config_dir().parent
+    for folder in (Path("results") / exp, Path("docs") / "results" / exp):
+        summary = root / folder / "dataset" / "summary.json"
+        if summary.is_file():
+            try:
+                return str(folder / "dataset" / "summary.json"), int(
+                    json.loads(summary.read_text())["cycles_kept"]
+                )
+            except (ValueError, KeyError, TypeError):
+                continue  # not a dataset summary: no hint from it
+    return None
+
+
 def _text(figures: dict, estimated: bool) -> str:
     source = " (the paper's 2508 per 400 runs)" if estimated else ""
+    if estimated and (found := measured_cycles(figures["exp"])):
+        source += f"; {found[0]} has {found[1]}: cycles={found[1]}"
     return "\n".join(
         [
             f"profile {figures['profile']}: {figures['runs']} runs in {figures['run_jobs']} "
