@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from paperrepro.config import compose, walk_setup
+from paperrepro.config import ConfigError, compose, walk_setup
 from paperrepro.experiments.cycles import clean
 from paperrepro.experiments.datagen import (
     ITERATION_FIELDS,
@@ -63,9 +63,9 @@ def test_goal_headings_in_a_sector_round_the_papers_walk_move_only_the_heading()
         # the same uniform draw, scaled into the sector
         expected = -90.0 + np.degrees(np.arctan2(*(g - s)[::-1])) * 40.0 / 180.0
         assert heading == pytest.approx(expected, abs=1e-9)
-    with pytest.raises(Exception, match=r"heading_half_width_deg=200"):
+    with pytest.raises(ConfigError, match=r"heading_half_width_deg=200"):
         compose(["datagen.heading_half_width_deg=200"])
-    with pytest.raises(Exception, match=r"^datagen.heading_half_width_deg=40: expected 180"):
+    with pytest.raises(ConfigError, match=r"^datagen.heading_half_width_deg=40: expected 180"):
         compose(["datagen.heading_half_width_deg=40", "eval.goal=[0,0]"])
 
 
