@@ -97,3 +97,12 @@ def test_the_estimate_names_a_published_datasets_count(python_m) -> None:
     ) in run.stdout
     given = python_m("paperrepro.cost", "profile=paper1", "cycles=2969")
     assert _figures(given.stdout)["cycles"] == 2969 and "has 2969" not in given.stdout
+    # Another dataset than the published one's: no hint from it.
+    fewer = python_m("paperrepro.cost", "profile=paper1", "datagen.runs=50")
+    assert fewer.returncode == 0, fewer.stderr
+    assert "has 2969" not in fewer.stdout
+    other_robot = python_m("paperrepro.cost", "profile=paper1", "robot.mounting=printed")
+    assert "has 2969" not in other_robot.stdout
+    # A training override leaves the dataset as it was: the hint stays.
+    epochs = python_m("paperrepro.cost", "profile=paper1", "train.epochs=[100,500]")
+    assert "has 2969: cycles=2969" in epochs.stdout

@@ -10,7 +10,8 @@ microseconds each, one core per training job as the training rule runs it. The t
 samples come from ``cycles`` cycles: by default the paper's 2508 cycles per 400 runs, scaled
 to ``datagen.runs`` (a real run's count is ``cycles_kept`` in
 ``results/{exp}/dataset/summary.json``, or in ``docs/results/{exp}/`` for a published run:
-the text then names it, for ``cycles=N``); trimmed to a multiple of ``n_splits`` as the trainer
+the text names it, for ``cycles=N``, when that run's recorded config makes the same dataset);
+trimmed to a multiple of ``n_splits`` as the trainer
 trims them, three quarters of them train each fold (``n_splits=4``).
 
 Prints a few lines of text, then as the last stdout line one JSON object with every figure.
@@ -25,12 +26,22 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import yaml
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
 from paperrepro import paper
 from paperrepro.apps.options import help_asked, parse, refuse, usage
-from paperrepro.config import SCHEMA, Config, ConfigError, Integer, Number, default_config_dir
+from paperrepro.config import (
+    SCHEMA,
+    Config,
+    ConfigError,
+    Integer,
+    Number,
+    default_config_dir,
+    results_config,
+    to_dict,
+)
 from paperrepro.jobs import fold_chunks, slices
 from paperrepro.learning.folds import trimmed_size
 from paperrepro.robot.model import N_JOINTS
@@ -111,26 +122,35 @@ def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
     }
 
 
-def measured_cycles(exp: str) -> tuple[str, int] | None:
-    """The cycle count a built or published dataset of experiment ``exp`` recorded
-    (``results/{exp}/`` first, then ``docs/results/{exp}/``): where, and how many."""
+# The config groups a dataset depends on: a recorded dataset's count is a hint only when
+# these are the same as the composed config's.
+DATASET_GROUPS = ("robot", "planner", "sim", "datagen", "eval")
+
+
+def measured_cycles(cfg: Config) -> tuple[str, int] | None:
+    """The cycle count a built or published dataset of ``cfg``'s experiment recorded
+    (``results/{exp}/`` first, then ``docs/results/{exp}/``), where its recorded
+    ``config.yaml`` makes the dataset the same config would make: where, and how many."""
     root = default_config_dir().parent
-    for folder in (Path("results") / exp, Path("docs") / "results" / exp):
-        summary = root / folder / "dataset" / "summary.json"
-        if summary.is_file():
-            try:
-                return str(folder / "dataset" / "summary.json"), int(
-                    json.loads(summary.read_text())["cycles_kept"]
-                )
-            except (ValueError, KeyError, TypeError):
-                continue  # not a dataset summary: no hint from it
+    wanted = results_config(to_dict(cfg))
+    for folder in (Path("results") / cfg.exp, Path("docs") / "results" / cfg.exp):
+        summary, recorded = folder / "dataset" / "summary.json", root / folder / "config.yaml"
+        if not (root / summary).is_file() or not recorded.is_file():
+            continue
+        try:
+            made_with = results_config(yaml.safe_load(recorded.read_text()))
+            if any(made_with.get(g) != wanted[g] for g in DATASET_GROUPS):
+                continue  # another dataset than this config's
+            return str(summary), int(json.loads((root / summary).read_text())["cycles_kept"])
+        except (ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+            continue  # not a run's files: no hint from them
     return None
 
 
-def _text(figures: dict, estimated: bool) -> str:
+def _text(figures: dict, measured: tuple[str, int] | None, estimated: bool) -> str:
     source = " (the paper's 2508 per 400 runs)" if estimated else ""
-    if estimated and (found := measured_cycles(figures["exp"])):
-        source += f"; {found[0]} has {found[1]}: cycles={found[1]}"
+    if estimated and measured:
+        source += f"; {measured[0]} has {measured[1]}: cycles={measured[1]}"
     return "\n".join(
         [
             f"profile {figures['profile']}: {figures['runs']} runs in {figures['run_jobs']} "
@@ -180,6 +200,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "paperrepro cost") -> in
         n_splits = cfg.train.n_splits
         return refuse(prog, ConfigError(f"cycles={cycles}: expected at least {n_splits}"))
     figures = cost(cfg, cycles, options.us_per_member_step)
-    print(_text(figures, estimated=not options.cycles))
+    hint = None if options.cycles else measured_cycles(cfg)
+    print(_text(figures, hint, estimated=not options.cycles))
     print(json.dumps(figures))
     return 0
