@@ -34,6 +34,27 @@ def test_dry_run_of_the_paper_profile(snakemake, tmp_path: Path) -> None:
     assert "results/paper/robot/robot.urdf" in run.stdout + run.stderr
 
 
+def test_training_jobs_go_first_by_the_epochs_left_in_their_joint(
+    snakemake, tmp_path: Path
+) -> None:
+    """Priority = the epochs a joint's chain has still to train, so that every joint moves
+    through its milestones together and none is left to train alone at the end."""
+    run = snakemake(tmp_path, "-n", "all", "--config", "overrides=train.final_model=true")
+    assert run.returncode == 0, run.stderr
+    epochs = list(compose().train.epochs)
+    jobs = re.findall(
+        r"^rule (train_\w+):\n(?:    .*\n)*?    wildcards: joint=\d+, epochs=(\d+)\n"
+        r"(?:    priority: (\d+)\n)?",
+        run.stdout,
+        re.MULTILINE,
+    )
+    assert {rule for rule, _, _ in jobs} == {"train_joint_0_3", "train_final"}
+    assert len(jobs) == 2 * 12 * len(epochs)
+    for _, milestone, priority in jobs:
+        k = epochs.index(int(milestone))
+        assert int(priority or 0) == epochs[-1] - (epochs[k - 1] if k else 0)
+
+
 @pytest.mark.parametrize(
     ("config", "expected"),
     [

@@ -178,6 +178,14 @@ def previous_milestone(wildcards):
     return EPOCHS[k - 1] if k else None
 
 
+def epochs_left(wildcards):
+    """A training job's priority: the epochs its joint's chain of milestones has still to
+    train, this job's included. Without it Snakemake prefers the ready job with the largest
+    input, so joints that have a state run on through their milestones while another has not
+    started, and that joint then trains alone on one core at the end of the run."""
+    return EPOCHS[-1] - (previous_milestone(wildcards) or 0)
+
+
 def previous_state(pattern):
     """A training job's input: ``pattern`` (its state) at the milestone before, or none."""
 

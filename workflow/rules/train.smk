@@ -21,6 +21,7 @@ for chunk in CHUNKS:
             f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}_{span}.log",
         benchmark:
             f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}_{span}.tsv"
+        priority: epochs_left
         threads: 1
         resources:
             mem_mb=train_mem_mb(len(chunk)),
@@ -45,6 +46,7 @@ if CFG.train.final_model:
             f"{OUT}/logs/train/joint{{joint}}_epochs{{epochs}}_final.log",
         benchmark:
             f"{OUT}/benchmarks/train/joint{{joint}}_epochs{{epochs}}_final.tsv"
+        priority: epochs_left
         threads: 1
         resources:
             mem_mb=train_mem_mb(1),
