@@ -35,7 +35,8 @@ planner:
     solver: enumerate
 sim: {physics_hz: 180.0, gravity: 9.81, solver_iterations: 25, actuator: position,
   position_gain: 0.667, velocity_gain: 1.0, friction_anchor: true, friction_erp: 0.4}
-datagen: {runs: 400, seed: 0, min_distance: 0.2, max_distance: 1.25, runs_per_job: 10}
+datagen: {runs: 400, seed: 0, min_distance: 0.2, max_distance: 1.25, runs_per_job: 10,
+  heading_half_width_deg: 180.0}
 train:
   backend: jax
   epochs: [100, 500, 1000, 2500, 5000, 7500, 10000]
@@ -46,6 +47,8 @@ train:
   random_state: 1
   seed: 0
   final_model: false
+  folds_per_job: 16
+  checkpoint_minutes: 10.0
 eval:
   start: [0.0, 0.0]
   goal: [0.0, -0.25]
