@@ -13,6 +13,7 @@ import yaml
 
 from paperrepro.config import compose, to_dict
 from paperrepro.experiments.datagen import TIMING_FIELDS, RunRecord
+from paperrepro.robot.model import N_JOINTS
 
 
 @pytest.fixture
@@ -49,7 +50,7 @@ def test_training_jobs_go_first_by_the_epochs_left_in_their_joint(
         re.MULTILINE,
     )
     assert {rule for rule, _, _ in jobs} == {"train_joint_0_3", "train_final"}
-    assert len(jobs) == 2 * 12 * len(epochs)
+    assert len(jobs) == 2 * N_JOINTS * len(epochs)
     for _, milestone, priority in jobs:
         k = epochs.index(int(milestone))
         assert int(priority or 0) == epochs[-1] - (epochs[k - 1] if k else 0)
