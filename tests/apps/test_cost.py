@@ -4,11 +4,14 @@ profile, checked against the figures worked out by hand."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from paperrepro.apps.cost import cost, job_member_steps
 from paperrepro.config import compose
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _figures(stdout: str) -> dict:
@@ -87,22 +90,27 @@ def test_each_training_job_trains_from_the_milestone_before() -> None:
 
 
 def test_the_estimate_names_a_published_datasets_count(python_m) -> None:
-    # docs/results/paper1 holds the paper1 run's dataset summary: 2969 cycles of 400 runs.
+    # docs/results/paper1 holds the paper1 run's dataset summary, made with paper1's config.
+    summary = REPO / "docs" / "results" / "paper1" / "dataset" / "summary.json"
+    kept = json.loads(summary.read_text())["cycles_kept"]
+    hint = f"has {kept}: cycles={kept}"
     run = python_m("paperrepro.cost", "profile=paper1")
     assert run.returncode == 0, run.stderr
     assert _figures(run.stdout)["cycles"] == 2508  # the estimate stays the paper's rate
     assert (
         "2508 cycles (the paper's 2508 per 400 runs); "
-        "docs/results/paper1/dataset/summary.json has 2969: cycles=2969"
+        f"docs/results/paper1/dataset/summary.json {hint}"
     ) in run.stdout
-    given = python_m("paperrepro.cost", "profile=paper1", "cycles=2969")
-    assert _figures(given.stdout)["cycles"] == 2969 and "has 2969" not in given.stdout
+    given = python_m("paperrepro.cost", "profile=paper1", f"cycles={kept}")
+    assert _figures(given.stdout)["cycles"] == kept and f"has {kept}" not in given.stdout
     # Another dataset than the published one's: no hint from it.
     fewer = python_m("paperrepro.cost", "profile=paper1", "datagen.runs=50")
     assert fewer.returncode == 0, fewer.stderr
-    assert "has 2969" not in fewer.stdout
+    assert f"has {kept}" not in fewer.stdout
     other_robot = python_m("paperrepro.cost", "profile=paper1", "robot.mounting=printed")
-    assert "has 2969" not in other_robot.stdout
+    assert f"has {kept}" not in other_robot.stdout
+    longer = python_m("paperrepro.cost", "profile=paper1", "datagen.max_distance=1.25")
+    assert f"has {kept}" not in longer.stdout
     # A training override leaves the dataset as it was: the hint stays.
     epochs = python_m("paperrepro.cost", "profile=paper1", "train.epochs=[100,500]")
-    assert "has 2969: cycles=2969" in epochs.stdout
+    assert hint in epochs.stdout

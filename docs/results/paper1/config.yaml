@@ -35,7 +35,7 @@ planner:
     solver: enumerate
 sim: {physics_hz: 180.0, gravity: 9.81, solver_iterations: 25, actuator: position,
   position_gain: 0.667, velocity_gain: 1.0, friction_anchor: true, friction_erp: 0.4}
-datagen: {runs: 400, seed: 0, min_distance: 0.2, max_distance: 1.25, runs_per_job: 10,
+datagen: {runs: 400, seed: 0, min_distance: 0.2, max_distance: 1.025, runs_per_job: 10,
   heading_half_width_deg: 180.0}
 train:
   backend: jax
