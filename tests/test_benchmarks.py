@@ -1,0 +1,84 @@
+"""The benchmarks whose comparisons rest on a claim of their own: checked at small sizes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import adam_floor  # noqa: E402
+
+
+def _updated(update, model, steps: int = 30):
+    """``update`` applied ``steps`` times in a jitted scan; the weights, as NumPy arrays."""
+    import jax
+
+    weights, state = update.init(model)
+    scale = np.random.default_rng(3).normal(0, 1e-2, steps).astype("float32")
+
+    def body(carry, c):
+        w, s = carry
+        return update(w, s, [c * x + 1e-3 for x in w]), None
+
+    weights, _ = jax.jit(lambda w, s, cs: jax.lax.scan(body, (w, s), cs)[0])(weights, state, scale)
+    return [np.asarray(w) for w in weights]
+
+
+def test_written_out_adam_is_keras_adam_bit_for_bit() -> None:
+    """``adam_by_hand`` costs what Keras' Adam costs because it is Keras' arithmetic."""
+    import keras
+
+    from paperrepro.learning import stacked as st
+    from paperrepro.learning.model import ADAM_DEFAULTS
+
+    model = st.initial_stacked(range(2))
+    ours = _updated(adam_floor.HandAdam(exact=True), model)
+    theirs = _updated(
+        adam_floor.KerasUpdate(keras.optimizers.Adam(learning_rate=0.001, **ADAM_DEFAULTS)),
+        model,
+    )
+    start = [np.asarray(w) for w in model.get_weights()]
+    assert all(not np.array_equal(a, b) for a, b in zip(ours, start, strict=True))
+    for a, b in zip(ours, theirs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # Without its square root and division it is another update (what the benchmark times).
+    other = _updated(adam_floor.HandAdam(exact=False), model)
+    assert any(not np.array_equal(a, b) for a, b in zip(other, theirs, strict=True))
+
+
+def test_adam_floor_prints_its_parts_and_ratio() -> None:
+    run = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "adam_floor.py"), "--steps=40", "--epochs=1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    parts = ("trainer", "trainer_sgd", "adam_alone", "sgd_alone", "adam_no_sqrt_div")
+    assert all(result[f"us_{p}"] > 0 for p in parts)
+    floor = result["us_trainer_sgd"] - result["us_sgd_alone"] + result["us_adam_alone"]
+    assert abs(result["floor_us"] - floor) < 2e-3
+    assert abs(result["ratio"] - result["us_trainer"] / result["floor_us"]) < 2e-3
+
+
+def test_adam_floor_refuses_an_empty_run() -> None:
+    run = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "adam_floor.py"), "--steps=0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+        check=False,
+    )
+    assert run.returncode != 0
+    assert "--steps=0" in run.stderr and "expected both >= 1" in run.stderr
