@@ -152,6 +152,7 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
         final_model=False,
         folds_per_job=None,
         checkpoint_minutes=None,
+        compile_cache=False,
     )
     cpu = time.process_time()
     metrics = train_joint(X, Y, joint, cfg, epochs, None, out, threads=threads)

@@ -54,7 +54,7 @@ TIMING = {
     "us_per_member_step",
 }
 TIMED_FILES = {"figures/fig8.png"}  # T per milestone: drawn from wall-clock times
-SKIPPED_DIRS = {"logs", "benchmarks"}
+SKIPPED_DIRS = {"logs", "benchmarks", ".cache"}
 TIMED_LINE = re.compile(
     r"\bT\b|wall|paced|compute|plan(ning)? |\bms\b|member-step|seconds|Fig\. 8", re.I
 )

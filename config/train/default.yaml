@@ -11,3 +11,4 @@ final_model: false            # also fit each joint on every cycle (final.keras)
 # How the work is cut into jobs; neither changes a weight (tests/learning/test_trainer.py).
 folds_per_job: null           # folds per training job (null: a joint's all); the paper profile: 16
 checkpoint_minutes: 10        # a job saves its state this often inside a milestone (null: never)
+compile_cache: true           # keep XLA's compiled programs between jobs (results/{exp}/.cache/xla)

@@ -269,6 +269,10 @@ class TrainConfig:
         description="minutes between a training job's saved states inside a milestone, to "
         "resume a killed job (null: none)",
     )
+    compile_cache: Flag = Field(
+        description="keep XLA's compiled programs between jobs in results/{exp}/.cache/xla "
+        "(changes no output)"
+    )
 
 
 # Algorithm 1's stop test as printed (steps 2 and 5: the S read before the cycle) or on a
@@ -839,7 +843,12 @@ def config_yaml(cfg: Config) -> str:
 # Keys that say how the work is cut into jobs, not what it computes: no output but timings
 # depends on them (tests of each: runs per job in tests/experiments/test_datagen.py and
 # tests/test_workflow.py, folds per job and checkpoints in tests/learning/test_trainer.py).
-EXECUTION_KEYS = ("datagen.runs_per_job", "train.folds_per_job", "train.checkpoint_minutes")
+EXECUTION_KEYS = (
+    "datagen.runs_per_job",
+    "train.folds_per_job",
+    "train.checkpoint_minutes",
+    "train.compile_cache",
+)
 # Keys added after results were recorded, with the value that computes what the code did
 # before them: a recorded config without one is read with that value.
 ADDED_KEYS = {"datagen.heading_half_width_deg": 180.0}

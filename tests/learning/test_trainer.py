@@ -52,6 +52,7 @@ def small_config(**changes) -> TrainConfig:
         final_model=False,
         folds_per_job=None,
         checkpoint_minutes=None,
+        compile_cache=False,
     )
     return dataclasses.replace(base, **changes)
 

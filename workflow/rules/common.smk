@@ -126,9 +126,15 @@ def chunk_dir(chunk):
 # folds do not depend on it). Params are a rerun trigger; the checkpoint interval changes no
 # weight, so it reaches the scripts through Snakemake's config instead, and changing it
 # reruns nothing.
-NOT_TRAIN_PARAMS = {"folds_per_job", "checkpoint_minutes", "final_model"}
+NOT_TRAIN_PARAMS = {"folds_per_job", "checkpoint_minutes", "compile_cache", "final_model"}
 TRAIN_PARAMS = {k: v for k, v in to_dict(CFG.train).items() if k not in NOT_TRAIN_PARAMS}
-config["paperrepro_execution"] = {"checkpoint_minutes": CFG.train.checkpoint_minutes}
+config["paperrepro_execution"] = {
+    "checkpoint_minutes": CFG.train.checkpoint_minutes,
+    "compile_cache": CFG.train.compile_cache,
+}
+# Where the JAX jobs (training, walks) keep XLA's compiled programs between jobs (None: no
+# cache); not a rule output, and no output depends on it (learning/compile_cache.py).
+config["paperrepro_compile_cache"] = f"{OUT}/.cache/xla" if CFG.train.compile_cache else None
 
 
 # train.final_model: one more model per joint and milestone, on every cycle (fold_rule=all).

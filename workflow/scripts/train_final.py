@@ -24,20 +24,24 @@ if cfg.backend == "jax":
     without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
 
 from paperrepro.io import log_to_stderr  # noqa: E402
+from paperrepro.learning.compile_cache import compile_cache  # noqa: E402
 from paperrepro.learning.trainer import load_joint, train_final  # noqa: E402
 
 log_to_stderr()
 
 joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
-X, Y = load_joint(snakemake.input.dataset, joint)
-previous = snakemake.input.previous
-train_final(
-    X,
-    Y,
-    joint,
-    cfg,
-    milestone,
-    Path(previous[0]).parent if previous else None,  # the previous milestone's folder
-    Path(snakemake.output.record).parent,
-    threads=snakemake.threads,
-)
+# XLA's compiled programs shared between jobs (JAX only; changes no output).
+cache = snakemake.config["paperrepro_compile_cache"] if cfg.backend == "jax" else None
+with compile_cache(cache):
+    X, Y = load_joint(snakemake.input.dataset, joint)
+    previous = snakemake.input.previous
+    train_final(
+        X,
+        Y,
+        joint,
+        cfg,
+        milestone,
+        Path(previous[0]).parent if previous else None,  # the previous milestone's folder
+        Path(snakemake.output.record).parent,
+        threads=snakemake.threads,
+    )

@@ -28,21 +28,25 @@ if cfg.backend == "jax":
     without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
 
 from paperrepro.io import log_to_stderr  # noqa: E402
+from paperrepro.learning.compile_cache import compile_cache  # noqa: E402
 from paperrepro.learning.trainer import load_joint, train_folds  # noqa: E402
 
 log_to_stderr()  # progress lines into the job's log
 
 joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
-X, Y = load_joint(snakemake.input.dataset, joint)
-train_folds(
-    X,
-    Y,
-    joint,
-    cfg,
-    milestone,
-    snakemake.input.previous[0] if snakemake.input.previous else None,
-    Path(snakemake.output.metrics).parent,  # the chunk's folder
-    folds=range(*snakemake.params.folds),
-    models_dir=Path(snakemake.output.folds[0]).parent,  # the milestone's folder
-    threads=snakemake.threads,
-)
+# XLA's compiled programs shared between jobs (JAX only; changes no output).
+cache = snakemake.config["paperrepro_compile_cache"] if cfg.backend == "jax" else None
+with compile_cache(cache):
+    X, Y = load_joint(snakemake.input.dataset, joint)
+    train_folds(
+        X,
+        Y,
+        joint,
+        cfg,
+        milestone,
+        snakemake.input.previous[0] if snakemake.input.previous else None,
+        Path(snakemake.output.metrics).parent,  # the chunk's folder
+        folds=range(*snakemake.params.folds),
+        models_dir=Path(snakemake.output.folds[0]).parent,  # the milestone's folder
+        threads=snakemake.threads,
+    )
