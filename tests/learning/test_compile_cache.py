@@ -120,3 +120,22 @@ def test_training_with_the_cache_gives_the_same_bits(tmp_path: Path) -> None:
     assert cold["hits"] == 0 and warm["hits"] >= 5  # the scan, initialisers, evaluation
     assert plain["out"] == cold["out"] == warm["out"]
     assert len(warm["out"]) >= 10  # weights, moments, step, generator states
+
+
+def test_an_entry_that_cannot_be_kept_is_logged_not_fatal(tmp_path: Path, monkeypatch, caplog):
+    """A full disk when publishing: the job's work is done, so it is a warning."""
+    import jax
+
+    from paperrepro.learning import compile_cache as cc
+
+    def full(entry, shared):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cc, "_publish", full)
+    before = jax.config.jax_compilation_cache_dir
+    with caplog.at_level("WARNING", logger=cc.__name__), cc.compile_cache(tmp_path) as shared:
+        own = Path(jax.config.jax_compilation_cache_dir)
+        (own / "jit_f-0123-cache").write_bytes(b"entry")  # as JAX writes one (no compiling here)
+    assert shared == tmp_path / machine_key() and list(shared.iterdir()) == []
+    assert "jit_f-0123-cache not kept" in caplog.text and "No space left" in caplog.text
+    assert not own.exists() and jax.config.jax_compilation_cache_dir == before

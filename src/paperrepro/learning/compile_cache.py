@@ -16,6 +16,7 @@ entries. :func:`compile_cache` therefore gives JAX a directory of the job's own:
    shared directory and renamed into place, so that the shared directory only ever holds
    whole entries; the job's directory is then removed. A job that raised publishes nothing,
    and a killed job leaves its directory behind, which the next job on that host removes.
+   An entry that cannot be kept (a full disk) is logged and skipped; the job still succeeds.
 
 ``{machine}`` is a digest of the JAX and jaxlib versions, the CPU model and flags and
 ``XLA_FLAGS``: XLA compiles for the CPU it runs on, so machines of a cluster that differ share
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import logging
 import os
 import platform
 import shutil
@@ -35,6 +37,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 _JOB_PREFIX = ".job-"
+log = logging.getLogger(__name__)
 
 
 def _cpu() -> str:
@@ -104,9 +107,11 @@ def _publish(entry: Path, shared: Path) -> None:
 def compile_cache(root: str | os.PathLike[str] | None) -> Iterator[Path | None]:
     """Run the ``with`` block with JAX's compilation cache shared through ``root``.
 
-    Call before the process compiles anything (JAX reads the cache directory once). Yields
-    the shared directory, or None (and does nothing) for ``root`` None. Every compiled
-    program is kept, however fast it compiled.
+    Call before the process compiles anything, once per process: JAX opens the cache
+    directory at its first compilation and keeps it, so a second block in the same process
+    would not reach its own. Yields the shared directory, or None (and does nothing) for
+    ``root`` None. Every compiled program is kept, however fast it compiled. JAX's settings
+    are restored afterwards.
     """
     if root is None:
         yield None
@@ -120,6 +125,13 @@ def compile_cache(root: str | os.PathLike[str] | None) -> Iterator[Path | None]:
     own = Path(
         tempfile.mkdtemp(prefix=f"{_JOB_PREFIX}{socket.gethostname()}-{os.getpid()}-", dir=root)
     )
+    keys = (
+        "jax_compilation_cache_dir",
+        "jax_persistent_cache_min_compile_time_secs",
+        "jax_persistent_cache_min_entry_size_bytes",
+        "jax_persistent_cache_enable_xla_caches",
+    )
+    before = {key: getattr(jax.config, key) for key in keys}
     try:
         for entry in shared.iterdir():
             if not entry.name.startswith("."):
@@ -134,11 +146,16 @@ def compile_cache(root: str | os.PathLike[str] | None) -> Iterator[Path | None]:
         jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
         yield shared
         for entry in sorted(own.iterdir()):
-            if entry.name not in had and not entry.name.startswith("."):
-                if not (shared / entry.name).exists():
-                    _publish(entry, shared)
+            if entry.name in had or entry.name.startswith(".") or (shared / entry.name).exists():
+                continue
+            try:
+                _publish(entry, shared)
+            except OSError as exc:  # e.g. a full disk: the job's outputs are written already
+                log.warning("compile cache: %s not kept: %s", entry.name, exc)
     finally:
         shutil.rmtree(own, ignore_errors=True)
+        for key, value in before.items():
+            jax.config.update(key, value)
 
 
 __all__ = ["compile_cache", "machine_key"]
