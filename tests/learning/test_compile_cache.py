@@ -75,9 +75,10 @@ def test_a_second_job_loads_what_the_first_compiled(tmp_path: Path) -> None:
     assert entries(tmp_path) == kept  # nothing rewritten
 
 
-def test_no_root_keeps_no_cache(tmp_path: Path) -> None:
-    out = report(job(None))
-    assert out["hits"] == 0 and not list(tmp_path.iterdir())
+def test_no_root_keeps_no_cache() -> None:
+    work = SUM + "\nout = [out, jax.config.jax_compilation_cache_dir]"
+    out = report(job(None, work))
+    assert out["hits"] == 0 and out["out"][1] is None  # JAX's cache stays off
 
 
 def test_a_job_that_raises_publishes_nothing(tmp_path: Path) -> None:

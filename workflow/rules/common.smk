@@ -123,9 +123,9 @@ def chunk_dir(chunk):
 
 # A training job's params: the train config but for how its work is cut into jobs (the
 # chunks are the rules themselves) and whether a final model is fitted (its own rule; the
-# folds do not depend on it). Params are a rerun trigger; the checkpoint interval changes no
-# weight, so it reaches the scripts through Snakemake's config instead, and changing it
-# reruns nothing.
+# folds do not depend on it). Params are a rerun trigger; the checkpoint interval and the
+# compile cache change no weight, so they reach the scripts through Snakemake's config
+# instead, and changing them reruns nothing.
 NOT_TRAIN_PARAMS = {"folds_per_job", "checkpoint_minutes", "compile_cache", "final_model"}
 TRAIN_PARAMS = {k: v for k, v in to_dict(CFG.train).items() if k not in NOT_TRAIN_PARAMS}
 config["paperrepro_execution"] = {
