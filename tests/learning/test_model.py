@@ -154,13 +154,15 @@ def test_adam_state_round_trips_through_the_public_optimizer_api() -> None:
 
 
 def test_a_jax_process_saves_and_loads_models_without_tensorflow(tmp_path) -> None:
-    # What the workflow's JAX jobs do (backend.without_tensorflow): Keras then saves with
-    # plain file IO, the same weights, and a fresh process loads them.
+    # What the workflow's JAX training jobs do (backend.without_tensorflow and
+    # without_matplotlib): Keras then saves with plain file IO, the same weights, and a
+    # fresh process loads them; neither package is imported.
     code = f"""
 import sys
-from paperrepro.learning.backend import configure, without_tensorflow
+from paperrepro.learning.backend import configure, without_matplotlib, without_tensorflow
 configure("jax", 1)
 without_tensorflow()
+without_matplotlib()
 import keras, numpy as np
 from paperrepro.learning.model import compile_table4, table4_model
 model = table4_model(7)
@@ -173,11 +175,30 @@ try:
     refused = False
 except ImportError:
     refused = True
-print(same, refused, sys.modules.get("tensorflow") is None)
+try:
+    import matplotlib.pyplot
+    refused = False
+except ImportError:
+    pass
+print(same, refused, sys.modules.get("tensorflow") is None, "matplotlib" not in sys.modules)
 """
     import subprocess
     import sys
 
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]
-    assert run.stdout.split() == ["True", "True", "True"], run.stdout
+    assert run.stdout.split() == ["True", "True", "True", "True"], run.stdout
+
+
+def test_refusing_a_package_already_imported_is_an_error() -> None:
+    code = """
+import matplotlib
+from paperrepro.learning.backend import without_matplotlib
+without_matplotlib()
+"""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode != 0
+    assert "matplotlib is already imported: call backend.without_matplotlib() first" in run.stderr

@@ -2,7 +2,29 @@
 # (train.folds_per_job; by default one chunk of all of them). Milestone E resumes each chunk
 # from its state saved at the previous milestone, so the sweep costs one run to the largest
 # E; a small job per joint and milestone then gathers the chunks' records into the metrics
-# and loss history that Fig. 6 and the report read. No weight depends on the chunking.
+# and loss history that Fig. 6 and the report read. No weight depends on the chunking. The
+# folds' rows are made once (rule folds), so that no training job imports scikit-learn.
+rule folds:
+    input:
+        dataset=rules.clean_dataset.output.cycles,
+    output:
+        folds=f"{OUT}/models/folds.npz",
+    log:
+        f"{OUT}/logs/train/folds.log",
+    benchmark:
+        f"{OUT}/benchmarks/train/folds.tsv"
+    threads: 1
+    resources:
+        mem_mb=SMALL_MB,
+        runtime=10,
+    params:
+        # Only what the rows depend on: another milestone or seed must not remake them.
+        split={k: TRAIN_PARAMS[k] for k in ("n_splits", "n_repeats", "random_state")},
+        code=code_hash("folds.py"),
+    script:
+        "../scripts/folds.py"
+
+
 for chunk in CHUNKS:
     span = chunk_name(chunk)
 
@@ -11,6 +33,7 @@ for chunk in CHUNKS:
             train_rule(chunk)
         input:
             dataset=rules.clean_dataset.output.cycles,
+            folds=rules.folds.output.folds,
             previous=previous_state(f"{chunk_dir(chunk)}/state.npz"),
         output:
             folds=expand(FOLD_FILE, fold=chunk, allow_missing=True),

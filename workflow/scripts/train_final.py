@@ -11,7 +11,11 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import TrainConfig, build  # noqa: E402
-from paperrepro.learning.backend import configure, without_tensorflow  # noqa: E402
+from paperrepro.learning.backend import (  # noqa: E402
+    configure,
+    without_matplotlib,
+    without_tensorflow,
+)
 
 execution = snakemake.config["paperrepro_execution"]  # as train_joint.py
 cfg = build(
@@ -22,6 +26,7 @@ cfg = build(
 configure(cfg.backend, snakemake.threads)  # before Keras starts, as train_joint.py
 if cfg.backend == "jax":
     without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
+without_matplotlib()  # Keras imports pyplot if it can; a training job draws nothing
 
 from paperrepro.io import log_to_stderr  # noqa: E402
 from paperrepro.learning.compile_cache import compile_cache  # noqa: E402

@@ -11,7 +11,11 @@ if TYPE_CHECKING:
 sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import TrainConfig, build  # noqa: E402
-from paperrepro.learning.backend import configure, without_tensorflow  # noqa: E402
+from paperrepro.learning.backend import (  # noqa: E402
+    configure,
+    without_matplotlib,
+    without_tensorflow,
+)
 
 # The chunk is this rule's (params.folds); the checkpoint interval comes through the config
 # (common.smk), so that changing it reruns no job.
@@ -26,6 +30,7 @@ cfg = build(
 configure(cfg.backend, snakemake.threads)
 if cfg.backend == "jax":
     without_tensorflow()  # Keras would import it only to probe for tf.io.gfile
+without_matplotlib()  # Keras imports pyplot if it can; a training job draws nothing
 
 from paperrepro.io import log_to_stderr  # noqa: E402
 from paperrepro.learning.compile_cache import compile_cache  # noqa: E402
@@ -49,4 +54,5 @@ with compile_cache(cache):
         folds=range(*snakemake.params.folds),
         models_dir=Path(snakemake.output.folds[0]).parent,  # the milestone's folder
         threads=snakemake.threads,
+        folds_file=snakemake.input.folds,
     )

@@ -79,14 +79,25 @@ def configure(backend: str, threads: int) -> None:
         os.environ.pop("XLA_FLAGS", None)
 
 
-class _NoTensorFlow:
-    """A meta-path finder that refuses ``tensorflow`` and its submodules."""
+class _Refused:
+    """A meta-path finder that refuses the packages ``names`` and their submodules."""
 
-    @staticmethod
-    def find_spec(name, path=None, target=None):
-        if name == "tensorflow" or name.startswith("tensorflow."):
-            raise ImportError(f"{name}: kept out of this JAX process (backend.without_tensorflow)")
+    def __init__(self, *names: str, why: str):
+        self.names = names
+        self.why = why
+
+    def find_spec(self, name, path=None, target=None):
+        if any(name == n or name.startswith(f"{n}.") for n in self.names):
+            raise ImportError(f"{name}: kept out of this process ({self.why})")
         return None
+
+
+def _refuse(*names: str, why: str) -> None:
+    for name in names:
+        if sys.modules.get(name) is not None:
+            raise BackendError(f"{name} is already imported: call {why}() first")
+    if not any(isinstance(f, _Refused) and f.names == names for f in sys.meta_path):
+        sys.meta_path.insert(0, _Refused(*names, why=why))
 
 
 def without_tensorflow() -> None:
@@ -99,10 +110,18 @@ def without_tensorflow() -> None:
     archive. After this call ``import tensorflow`` raises ImportError, which Keras' probe
     takes as "not installed". Raises :class:`BackendError` if TensorFlow is already imported.
     """
-    if sys.modules.get("tensorflow") is not None:
-        raise BackendError("tensorflow is already imported: call without_tensorflow() first")
-    if not any(isinstance(f, _NoTensorFlow) for f in sys.meta_path):
-        sys.meta_path.insert(0, _NoTensorFlow())
+    _refuse("tensorflow", why="backend.without_tensorflow")
+
+
+def without_matplotlib() -> None:
+    """Keep Matplotlib out of this process (a training job, which draws nothing).
+
+    ``import keras`` imports ``matplotlib.pyplot`` for its image-gallery utilities when it is
+    installed (0.4-1.1 s of a training job's start here) and does without it otherwise:
+    Keras tries the import and sets its plotting module to None on ImportError. Raises
+    :class:`BackendError` if Matplotlib is already imported.
+    """
+    _refuse("matplotlib", why="backend.without_matplotlib")
 
 
 def current_backend() -> str | None:
@@ -114,4 +133,11 @@ def current_backend() -> str | None:
     return keras.backend.backend()
 
 
-__all__ = ["BACKENDS", "BackendError", "configure", "current_backend", "without_tensorflow"]
+__all__ = [
+    "BACKENDS",
+    "BackendError",
+    "configure",
+    "current_backend",
+    "without_matplotlib",
+    "without_tensorflow",
+]

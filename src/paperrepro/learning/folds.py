@@ -21,15 +21,61 @@ def trimmed_size(n: int, n_splits: int) -> int:
     return n - n % n_splits
 
 
-def fold_indices(n_used: int, cfg: TrainConfig) -> tuple[np.ndarray, np.ndarray]:
-    """RepeatedKFold over ``n_used`` cycles: train (F, n_train) and test (F, n_test) rows."""
+def repeated_kfold(
+    n_used: int, n_splits: int, n_repeats: int, random_state: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """scikit-learn's RepeatedKFold over ``n_used`` cycles: train (F, n_train) and test
+    (F, n_test) rows, F = n_splits * n_repeats, in the order ``split`` yields them."""
     from sklearn.model_selection import RepeatedKFold
 
-    splitter = RepeatedKFold(
-        n_splits=cfg.n_splits, n_repeats=cfg.n_repeats, random_state=cfg.random_state
-    )
+    splitter = RepeatedKFold(n_splits=n_splits, n_repeats=n_repeats, random_state=random_state)
     pairs = list(splitter.split(np.arange(n_used)))
     return np.stack([tr for tr, _ in pairs]), np.stack([te for _, te in pairs])
+
+
+def fold_indices(n_used: int, cfg: TrainConfig) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`repeated_kfold` with ``train.n_splits``, ``n_repeats`` and ``random_state``."""
+    return repeated_kfold(n_used, cfg.n_splits, cfg.n_repeats, cfg.random_state)
+
+
+FOLDS_FORMAT = 1  # bump when the folds file's fields change
+
+
+class FoldsError(ValueError):
+    """A folds file that is missing, unreadable or made for other cycles or settings."""
+
+
+def save_folds(path, n_used: int, n_splits: int, n_repeats: int, random_state: int) -> None:
+    """Write :func:`repeated_kfold` of ``n_used`` cycles to ``path`` (atomically), with what
+    the rows were made for. The training jobs read it instead of importing scikit-learn
+    each (1.4 s a job)."""
+    from paperrepro.io import save_npz
+
+    train, test = repeated_kfold(n_used, n_splits, n_repeats, random_state)
+    save_npz(
+        path,
+        format=np.int64(FOLDS_FORMAT),
+        train=train,
+        test=test,
+        settings=np.array([n_used, n_splits, n_repeats, random_state]),
+    )
+
+
+def load_folds(path, n_used: int, cfg: TrainConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The train and test rows :func:`save_folds` wrote, checked against ``n_used`` and
+    ``cfg``: a file made for other cycles or settings raises :class:`FoldsError`."""
+    from paperrepro.io import load_npz
+
+    data = load_npz(path, FoldsError, "folds file", tag=FOLDS_FORMAT)
+    want = [n_used, cfg.n_splits, cfg.n_repeats, cfg.random_state]
+    have = [int(v) for v in data["settings"]]
+    if have != want:
+        raise FoldsError(
+            f"{path}: folds of {have[0]} cycles, n_splits={have[1]}, n_repeats={have[2]}, "
+            f"random_state={have[3]}: expected {want[0]} cycles, n_splits={want[1]}, "
+            f"n_repeats={want[2]}, random_state={want[3]}"
+        )
+    return data["train"], data["test"]
 
 
 def member_seed(seed: int, joint: int, fold: int) -> int:
@@ -68,11 +114,16 @@ def member_groups(members: int, max_members: int) -> list[slice]:
 
 
 __all__ = [
+    "FOLDS_FORMAT",
+    "FoldsError",
     "draw_orders",
     "fold_indices",
+    "load_folds",
     "member_groups",
     "member_seed",
     "order_generator",
+    "repeated_kfold",
     "restored_generator",
+    "save_folds",
     "trimmed_size",
 ]

@@ -91,6 +91,7 @@ from paperrepro.learning.dataset import Dataset, DatasetError
 from paperrepro.learning.folds import (
     draw_orders,
     fold_indices,
+    load_folds,
     member_groups,
     member_seed,
     order_generator,
@@ -684,6 +685,7 @@ def train_folds(
     models_dir: str | os.PathLike[str] | None = None,
     threads: int = 1,
     max_members: int = DEFAULT_MAX_MEMBERS,
+    folds_file: str | os.PathLike[str] | None = None,
 ) -> dict:
     """Train the RepeatedKFold folds ``folds`` (default: all) of joint ``joint`` to ``milestone``.
 
@@ -701,13 +703,19 @@ def train_folds(
     left). ``threads`` sizes the backend's thread pools if Keras is not imported yet (see
     :func:`paperrepro.learning.backend.configure`); ``max_members`` caps the members of one
     stacked model (larger groups leave the CPU caches; the grouping does not change any
-    member's result). Returns the chunk's metrics.
+    member's result). ``folds_file``: the rows of every fold as
+    :func:`~paperrepro.learning.folds.save_folds` wrote them (the workflow's ``folds`` rule),
+    checked against the cycles and settings; None computes them here. Returns the chunk's
+    metrics.
     """
     started = time.perf_counter()
     _check_job(joint, milestone, cfg, max_members)
     joint, milestone, samples = int(joint), int(milestone), len(X)
     X, Y_joint = used_cycles(X, Y_joint, cfg.n_splits)
-    all_train, all_test = fold_indices(len(X), cfg)
+    if folds_file is None:
+        all_train, all_test = fold_indices(len(X), cfg)
+    else:
+        all_train, all_test = load_folds(folds_file, len(X), cfg)
     folds = range(len(all_train)) if folds is None else folds
     if not (len(folds) and 0 <= folds.start and folds.stop <= len(all_train) and folds.step == 1):
         raise TrainingError(
