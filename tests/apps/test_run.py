@@ -11,7 +11,7 @@ def test_a_bad_override_stops_with_one_line(paperrepro) -> None:
     assert bad.stderr.strip().splitlines() == [
         "paperrepro run: unknown key 'train.nope' in override 'train.nope=1'; "
         "'train' accepts: backend, epochs, batch_size, learning_rate, n_splits, n_repeats, "
-        "random_state, seed, final_model, folds_per_job, checkpoint_minutes"
+        "random_state, seed, final_model, folds_per_job, checkpoint_minutes, compile_cache"
     ]
 
 
