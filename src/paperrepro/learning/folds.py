@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from paperrepro.config import TrainConfig
+from paperrepro.io import load_npz, save_npz
 
 
 def trimmed_size(n: int, n_splits: int) -> int:
@@ -49,8 +50,6 @@ def save_folds(path, n_used: int, n_splits: int, n_repeats: int, random_state: i
     """Write :func:`repeated_kfold` of ``n_used`` cycles to ``path`` (atomically), with what
     the rows were made for. The training jobs read it instead of importing scikit-learn
     each (1.4 s a job)."""
-    from paperrepro.io import save_npz
-
     train, test = repeated_kfold(n_used, n_splits, n_repeats, random_state)
     save_npz(
         path,
@@ -64,8 +63,6 @@ def save_folds(path, n_used: int, n_splits: int, n_repeats: int, random_state: i
 def load_folds(path, n_used: int, cfg: TrainConfig) -> tuple[np.ndarray, np.ndarray]:
     """The train and test rows :func:`save_folds` wrote, checked against ``n_used`` and
     ``cfg``: a file made for other cycles or settings raises :class:`FoldsError`."""
-    from paperrepro.io import load_npz
-
     data = load_npz(path, FoldsError, "folds file", tag=FOLDS_FORMAT)
     want = [n_used, cfg.n_splits, cfg.n_repeats, cfg.random_state]
     have = [int(v) for v in data["settings"]]
