@@ -34,7 +34,7 @@ import statistics
 import time
 
 import numpy as np
-from train_step import STEPS, synthetic
+from train_step import STEPS, random_rows, synthetic
 
 from paperrepro.experiments.cycles import PAPER_CYCLES
 from paperrepro.learning.backend import configure, without_tensorflow
@@ -51,12 +51,7 @@ def trainer_epoch(optimizer: str, steps: int, epochs: int):
 
     X, Y = synthetic(PAPER_CYCLES)
     X, Y = jnp.asarray(X), jnp.asarray(Y)  # on the device once, as in the trainer's calls
-    rng = np.random.default_rng(0)
-    train_idx = np.stack([np.sort(rng.permutation(len(X))[:steps]) for _ in range(MEMBERS)])
-    orders = np.stack(
-        [np.stack([rng.permutation(steps) for _ in range(MEMBERS)]) for _ in range(epochs)]
-    )
-    rows = st.epoch_rows(train_idx, orders).reshape(epochs, steps, MEMBERS)
+    rows = random_rows(len(X), MEMBERS, steps, epochs, seed=0).reshape(epochs, steps, MEMBERS)
     model = st.initial_stacked(range(MEMBERS))
     if optimizer == "adam":
         st.compile_stacked(model, 0.001, steps)
@@ -78,23 +73,28 @@ def trainer_epoch(optimizer: str, steps: int, epochs: int):
     return run
 
 
+def update_scan(update, gradient=lambda c, w: c * w):
+    """A jitted epoch of ``update(weights, state, grads)`` alone: ``(weights, state, cs)``
+    -> ``(weights, state)``, step t's gradients ``gradient(cs[t], w)`` of each weight."""
+    import jax
+
+    def body(carry, c):
+        w, s = carry
+        return update(w, s, [gradient(c, x) for x in w]), None
+
+    return jax.jit(lambda w, s, cs: jax.lax.scan(body, (w, s), cs)[0], donate_argnums=(0, 1))
+
+
 def update_epoch(update, steps: int):
-    """``update(weights, state, grads)`` alone in a jitted scan of ``steps``, per call."""
+    """:func:`update_scan` of ``steps`` steps on fresh K = 4 weights, one epoch per call."""
     import jax
     import jax.numpy as jnp
 
     from paperrepro.learning import stacked as st
 
-    model = st.initial_stacked(range(MEMBERS))
-    weights, state = update.init(model)
+    carry = list(update.init(st.initial_stacked(range(MEMBERS))))
     scale = jnp.asarray(np.random.default_rng(1).normal(0, 1e-2, steps).astype("float32"))
-
-    def body(carry, c):
-        w, s = carry
-        return update(w, s, [c * x for x in w]), None
-
-    epoch = jax.jit(lambda w, s, cs: jax.lax.scan(body, (w, s), cs)[0], donate_argnums=(0, 1))
-    carry = [weights, state]
+    epoch = update_scan(update)
 
     def run():
         carry[:] = epoch(carry[0], carry[1], scale)

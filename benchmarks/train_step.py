@@ -65,17 +65,26 @@ def synthetic(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return X, Y.astype("float32")
 
 
+def random_rows(n: int, members: int, steps: int, epochs: int, seed: int) -> np.ndarray:
+    """Rows as the trainer feeds them, (epochs * steps, members): each member a random
+    training fold of ``steps`` of ``n`` cycles, in a fresh order every epoch."""
+    from paperrepro.learning import stacked as st
+
+    rng = np.random.default_rng(seed)
+    train_idx = np.stack([np.sort(rng.permutation(n)[:steps]) for _ in range(members)])
+    orders = np.stack(
+        [np.stack([rng.permutation(steps) for _ in range(members)]) for _ in range(epochs)]
+    )
+    return st.epoch_rows(train_idx, orders)
+
+
 def time_stacked(members: int, steps: int, epochs: int) -> dict:
     """Seconds per member-step of a stacked model of ``members`` folds (after compiling)."""
     from paperrepro.learning import stacked as st
 
     X, Y = synthetic(PAPER_CYCLES)
-    rng = np.random.default_rng(members)
-    train_idx = np.stack([np.sort(rng.permutation(len(X))[:steps]) for _ in range(members)])
-    orders = np.stack(
-        [np.stack([rng.permutation(steps) for _ in range(members)]) for _ in range(epochs + 1)]
-    )
-    rows = st.epoch_rows(train_idx, orders)  # as the trainer: each step gathered as it runs
+    # As the trainer: each step gathered as it runs.
+    rows = random_rows(len(X), members, steps, epochs + 1, seed=members)
     model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
     start = time.perf_counter()
     st.fit_rows(model, X, Y, rows[:steps], steps)  # compiles

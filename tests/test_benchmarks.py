@@ -17,17 +17,12 @@ import adam_floor  # noqa: E402
 
 
 def _updated(update, model, steps: int = 30):
-    """``update`` applied ``steps`` times in a jitted scan; the weights, as NumPy arrays."""
-    import jax
-
+    """``update`` applied ``steps`` times (``adam_floor.update_scan``); the weights."""
     weights, state = update.init(model)
     scale = np.random.default_rng(3).normal(0, 1e-2, steps).astype("float32")
-
-    def body(carry, c):
-        w, s = carry
-        return update(w, s, [c * x + 1e-3 for x in w]), None
-
-    weights, _ = jax.jit(lambda w, s, cs: jax.lax.scan(body, (w, s), cs)[0])(weights, state, scale)
+    # An offset, so that the biases (zero at first, so zero gradients c * w) move too.
+    epoch = adam_floor.update_scan(update, gradient=lambda c, w: c * w + 1e-3)
+    weights, _ = epoch(weights, state, scale)
     return [np.asarray(w) for w in weights]
 
 
