@@ -37,8 +37,8 @@ COMPARE_S = 60
 
 # The tiny profile's jobs take seconds and each SLURM job costs about 10 s to start: here more
 # of them share SLURM jobs than under the profile's groups alone. A group job runs its jobs one
-# after another: the set-up, three runs and the dataset in one, the twelve joints' training
-# in two, one per CPU of the node.
+# after another: the set-up, three runs, the dataset and the folds in one, the twelve joints'
+# training in two, one per CPU of the node.
 TINY = compose(profile="tiny")
 TEST_GROUPS = {
     "resolved_config": "prepare",
@@ -49,6 +49,7 @@ TEST_GROUPS = {
     },
     "clean_dataset": "prepare",
     "fig3": "prepare",
+    "folds": "prepare",
     **{
         f"train_joint_{c.start}_{c.stop - 1}": "train"
         for c in fold_chunks(TINY.train.n_splits * TINY.train.n_repeats, TINY.train.folds_per_job)

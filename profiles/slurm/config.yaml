@@ -53,6 +53,7 @@ groups:
   - robot=setup
   - clean_dataset=dataset
   - fig3=dataset
+  - folds=dataset
   - fig6=report
   - tables=report
   - fig7_fig8=report
