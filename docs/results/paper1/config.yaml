@@ -49,6 +49,7 @@ train:
   final_model: false
   folds_per_job: 16
   checkpoint_minutes: 10.0
+  compile_cache: true
 eval:
   start: [0.0, 0.0]
   goal: [0.0, -0.25]
