@@ -47,8 +47,8 @@ from paperrepro.learning.folds import trimmed_size
 from paperrepro.robot.model import N_JOINTS
 
 # Wall microseconds per member-step of the stacked JAX trainer on one core, as sized for
-# estimates and SLURM runtimes: the published paper1 run's training jobs of 4 folds logged
-# 12.0 us (two side by side on this project's 2-core machine), earlier trainers 15-19 us. The
+# estimates and SLURM runtimes: the paper1 runs' training jobs of 4 folds logged 12.0-12.4 us
+# (two side by side on this project's 2-core machine), earlier trainers 15-19 us. The
 # figure is kept above the measured one: it sizes the runtime that SLURM kills a job at, also
 # for the paper profile's chunks of 16 folds, and `--us-per-member-step` gives another.
 US_PER_MEMBER_STEP = 17.0
