@@ -28,7 +28,7 @@ def test_tiny_profile_by_hand(python_m) -> None:
     assert figures["train_samples_per_fold"] == 12
     assert figures["folds_per_joint"] == 4
     assert figures["member_steps"] == 12 * 192 == 2304
-    assert figures["core_hours"] == pytest.approx(2304 * 17e-6 / 3600)
+    assert figures["core_hours"] == pytest.approx(2304 * 12.4e-6 / 3600)
     assert figures["training_jobs"] == 24  # 12 joints x milestones [2, 4], one chunk each
     assert (figures["chunks_per_joint"], figures["folds_per_job"]) == (1, 4)
     assert figures["gather_jobs"] == 24
@@ -44,7 +44,7 @@ def test_the_paper_profile_matches_the_readme(paperrepro) -> None:
     figures = _figures(run.stdout)
     # 2508 cycles, 1881 training samples per fold, 960 folds, 10000 epochs, 12 joints.
     assert figures["member_steps"] == 12 * 960 * 1881 * 10000
-    assert figures["core_hours"] == pytest.approx(216_691_200_000 * 17e-6 / 3600)
+    assert figures["core_hours"] == pytest.approx(216_691_200_000 * 12.4e-6 / 3600)
     # train.folds_per_job 16: 60 chunks of each joint's 960 folds, a job each per milestone
     assert figures["training_jobs"] == 12 * 7 * 60
     assert (figures["chunks_per_joint"], figures["folds_per_job"]) == (60, 16)

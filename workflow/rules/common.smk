@@ -8,7 +8,12 @@ from pathlib import Path
 
 import paperrepro
 
-from paperrepro.apps.cost import US_PER_MEMBER_STEP, expected_cycles, job_member_steps
+from paperrepro.apps.cost import (
+    RUNTIME_MARGIN,
+    US_PER_MEMBER_STEP,
+    expected_cycles,
+    job_member_steps,
+)
 from paperrepro.config import (
     ConfigError,
     compose_from_snakemake,
@@ -167,13 +172,13 @@ def train_mem_mb(folds):
 
 def train_runtime(folds):
     """A training job's minutes for ``folds`` folds: its member-steps (apps/cost.py) at the
-    measured rate, from the paper's cycles per run, 1.5 times over, plus 10 min for
+    estimate's rate, from the paper's cycles per run, RUNTIME_MARGIN times over, plus 10 min for
     compiling, evaluating and saving (77 s measured with 960 folds)."""
 
     def runtime(wildcards, attempt):
         epochs = int(wildcards.epochs)
         steps = job_member_steps(CFG, expected_cycles(CFG), epochs, folds)
-        return (10 + math.ceil(1.5 * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
+        return (10 + math.ceil(RUNTIME_MARGIN * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
 
     return runtime
 

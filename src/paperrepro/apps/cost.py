@@ -46,12 +46,15 @@ from paperrepro.jobs import fold_chunks, slices
 from paperrepro.learning.folds import trimmed_size
 from paperrepro.robot.model import N_JOINTS
 
-# Wall microseconds per member-step of the stacked JAX trainer on one core, as sized for
-# estimates and SLURM runtimes: the paper1 runs' training jobs of 4 folds logged 12.0-12.4 us
-# (two side by side on this project's 2-core machine), earlier trainers 15-19 us. The
-# figure is kept above the measured one: it sizes the runtime that SLURM kills a job at, also
-# for the paper profile's chunks of 16 folds, and `--us-per-member-step` gives another.
-US_PER_MEMBER_STEP = 17.0
+# Wall microseconds per member-step of the stacked JAX trainer on one core, for estimates: the
+# median that the paper1 runs' long training jobs (4 folds, 2500 epochs or more, two side by
+# side on this project's 2-core machine) logged, 12.0 and 12.4 us in two sittings; earlier
+# trainers took 15-19 us. `--us-per-member-step` gives another.
+US_PER_MEMBER_STEP = 12.4
+# SLURM's runtime limit for a training job (workflow/rules/common.smk) takes its member-steps at
+# this many times the estimate's rate: a job past its limit is killed, so the limit allows for a
+# loaded or slower node (about 25 us per member-step, as the limits were sized before).
+RUNTIME_MARGIN = 2.0
 
 
 @dataclass(frozen=True, config=SCHEMA)
