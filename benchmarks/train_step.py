@@ -13,9 +13,13 @@ It then times what the workflow runs: ``JOBS`` (2) training jobs at once, each i
 process on one thread, as ``snakemake -c2`` runs them on two cores. Each job calls the
 trainer's real code path, :func:`paperrepro.learning.trainer.train_joint` (one joint of
 ``N_SPLITS`` folds to ``--job-epochs`` epochs on synthetic cycle-shaped data of the paper's
-2508 cycles, with its evaluation, progress logging and saved ``.keras`` models and state),
-and reports the member-steps/s of its metrics and of its last progress line. Their rate
-counts XLA's compilation; the workflow's jobs pay it too.
+2508 cycles, with its evaluation, progress logging and saved ``.keras`` models and state), as
+the workflow's training script calls it: its folds' rows read from a file made once (as the
+``folds`` rule makes ``models/folds.npz``), Matplotlib refused, and XLA's programs from a
+shared compile cache that a one-epoch job fills first, as a run's earlier jobs fill it for
+the later ones. It reports the member-steps/s of each job's metrics and of its last progress
+line. Their rate counts what compiling is left (loading the cached programs); the
+workflow's jobs pay it too.
 
 From the same measurements it extrapolates the training cost of the paper profile (12
 joints x 4 folds x 240 repeats x 1881 steps x 10000 epochs: the milestones resume, so the
@@ -44,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from paperrepro.experiments.cycles import PAPER_CYCLES
-from paperrepro.learning.backend import configure, without_tensorflow
+from paperrepro.learning.backend import configure, without_matplotlib, without_tensorflow
 from paperrepro.robot.model import N_JOINTS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -53,6 +57,7 @@ STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fol
 MEMBERS = (1, 2, 4, 8, 16, 32)
 JOBS = 2  # training jobs at once: snakemake -c2 on the two cores
 JOB_EPOCHS = 200  # the default profile's last milestone trains 200 epochs (200 -> 400)
+RANDOM_STATE = 1  # RepeatedKFold's, as the profiles'
 RATE = re.compile(r"\(([\d,]+) member-steps/s")
 
 
@@ -135,12 +140,16 @@ def run_baseline(steps: int, threads: int) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
-    """In this process: one workflow training job, ``train_joint`` of joint ``joint``."""
+def job_child(joint: int, epochs: int, threads: int, out: str, tmp: str) -> None:
+    """In this process: one workflow training job, ``train_folds`` of joint ``joint``'s
+    folds, with the folds file and compile cache in ``tmp``."""
     configure("jax", threads)
     without_tensorflow()  # as the workflow's training script
+    without_matplotlib()
     from paperrepro.config import TrainConfig
-    from paperrepro.learning.trainer import train_joint
+    from paperrepro.jobs import chunk_name
+    from paperrepro.learning.compile_cache import compile_cache
+    from paperrepro.learning.trainer import train_folds
 
     lines: list[str] = []
     handler = logging.Handler()
@@ -156,15 +165,29 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
         learning_rate=0.001,
         n_splits=N_SPLITS,
         n_repeats=1,
-        random_state=1,
+        random_state=RANDOM_STATE,
         seed=0,
         final_model=False,
         folds_per_job=None,
         checkpoint_minutes=None,
-        compile_cache=False,
+        compile_cache=True,
     )
+    folds = range(N_SPLITS)
     cpu = time.process_time()
-    metrics = train_joint(X, Y, joint, cfg, epochs, None, out, threads=threads)
+    with compile_cache(Path(tmp) / "cache"):
+        metrics = train_folds(
+            X,
+            Y,
+            joint,
+            cfg,
+            epochs,
+            None,
+            Path(out) / chunk_name(folds),
+            folds=folds,
+            models_dir=out,
+            threads=threads,
+            folds_file=Path(tmp) / "folds.npz",
+        )
     cpu = time.process_time() - cpu
     rates = [float(m.group(1).replace(",", "")) for line in lines if (m := RATE.search(line))]
     print(
@@ -186,33 +209,44 @@ def job_child(joint: int, epochs: int, threads: int, out: str) -> None:
     )
 
 
+def _start_job(joint: int, epochs: int, threads: int, tmp: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            __file__,
+            f"--job-child={joint}",
+            f"--job-epochs={epochs}",
+            f"--threads={threads}",
+            f"--out={tmp}/epochs{epochs}/joint{joint}",
+            f"--tmp={tmp}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+    )
+
+
+def _report(proc: subprocess.Popen) -> dict:
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise SystemExit(f"training job failed: {err.strip().splitlines()[-1:]}")
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def run_jobs(jobs: int, epochs: int, threads: int) -> list[dict]:
-    """``jobs`` training jobs started at once, each in its own process; their reports."""
+    """``jobs`` training jobs started at once, each in its own process; their reports.
+
+    First the folds file (as the ``folds`` rule) and a one-epoch job that fills the compile
+    cache, so that the timed jobs start as most of a run's training jobs do."""
+    from paperrepro.learning.folds import save_folds, trimmed_size
+
     with tempfile.TemporaryDirectory(prefix="train_step_jobs") as tmp:
-        procs = [
-            subprocess.Popen(
-                [
-                    sys.executable,
-                    __file__,
-                    f"--job-child={j}",
-                    f"--job-epochs={epochs}",
-                    f"--threads={threads}",
-                    f"--out={tmp}/joint{j}",
-                ],
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
-                env={**os.environ, "PYTHONPATH": str(REPO / "src")},
-            )
-            for j in range(jobs)
-        ]
-        results = []
-        for proc in procs:
-            out, err = proc.communicate()
-            if proc.returncode != 0:
-                raise SystemExit(f"training job failed: {err.strip().splitlines()[-1:]}")
-            results.append(json.loads(out.strip().splitlines()[-1]))
-    return results
+        n_used = trimmed_size(PAPER_CYCLES, N_SPLITS)
+        save_folds(f"{tmp}/folds.npz", n_used, N_SPLITS, 1, RANDOM_STATE)
+        _report(_start_job(0, 1, threads, tmp))
+        procs = [_start_job(j, epochs, threads, tmp) for j in range(jobs)]
+        return [_report(proc) for proc in procs]
 
 
 def cpu_hours(member_steps: float, us: float, threads: int) -> float:
@@ -261,12 +295,13 @@ def main() -> None:
     parser.add_argument("--baseline-child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--job-child", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--out", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--tmp", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.baseline_child:
         baseline_child(args.steps, args.threads)
         return
     if args.job_child is not None:
-        job_child(args.job_child, args.job_epochs, args.threads, args.out)
+        job_child(args.job_child, args.job_epochs, args.threads, args.out, args.tmp)
         return
 
     configure("jax", args.threads)
