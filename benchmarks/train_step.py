@@ -49,7 +49,6 @@ import numpy as np
 
 from paperrepro.experiments.cycles import PAPER_CYCLES
 from paperrepro.learning.backend import configure, without_matplotlib, without_tensorflow
-from paperrepro.robot.model import N_JOINTS
 
 REPO = Path(__file__).resolve().parents[1]
 N_SPLITS = 4  # the paper's RepeatedKFold
@@ -255,27 +254,29 @@ def cpu_hours(member_steps: float, us: float, threads: int) -> float:
 
 
 def profile_cost(us_group: float, us_k4: float, baseline_us: float, threads: int) -> dict:
-    """Extrapolated training CPU-hours of the paper and default profiles (compile excluded)."""
+    """Extrapolated training CPU-hours of the paper and default profiles (compile excluded):
+    ``paperrepro cost``'s member-steps at this run's rates. The default profile's cycles are
+    its dataset's if ``results/`` holds one, else the paper's rate per run."""
+    from paperrepro.apps.cost import cost, expected_cycles
     from paperrepro.config import compose
 
     out = {}
     for name in ("paper", "default"):
         cfg = compose(profile=name)
-        cycles = PAPER_CYCLES
+        cycles = expected_cycles(cfg)
         dataset = REPO / "results" / cfg.exp / "dataset" / "cycles.npz"
         if name != "paper" and dataset.is_file():
             with np.load(dataset) as data:
                 cycles = len(data["X"])
-        used = cycles - cycles % cfg.train.n_splits
-        steps = used - used // cfg.train.n_splits
         folds = cfg.train.n_splits * cfg.train.n_repeats
-        member_steps = N_JOINTS * folds * steps * max(cfg.train.epochs)
         us = us_k4 if folds <= 4 else us_group  # one stack of <= 4 folds, else full groups
+        figures = cost(cfg, cycles, us)
+        member_steps = figures["member_steps"]
         out[name] = {
-            "joints": N_JOINTS,
+            "joints": figures["joints"],
             "folds_per_joint": folds,
-            "steps_per_epoch": steps,
-            "epochs": max(cfg.train.epochs),
+            "steps_per_epoch": figures["train_samples_per_fold"],
+            "epochs": figures["milestones"][-1],
             "cycles": cycles,
             "member_steps": member_steps,
             "cpu_hours": round(cpu_hours(member_steps, us, threads), 3),
