@@ -11,7 +11,7 @@ machine two single-threaded jobs side by side beat one two-threaded job).
 
 It then times what the workflow runs: ``JOBS`` (2) training jobs at once, each its own
 process on one thread, as ``snakemake -c2`` runs them on two cores. Each job calls the
-trainer's real code path, :func:`paperrepro.learning.trainer.train_joint` (one joint of
+trainer's real code path, :func:`paperrepro.learning.trainer.train_folds` (one joint's
 ``N_SPLITS`` folds to ``--job-epochs`` epochs on synthetic cycle-shaped data of the paper's
 2508 cycles, with its evaluation, progress logging and saved ``.keras`` models and state), as
 the workflow's training script calls it: its folds' rows read from a file made once (as the
