@@ -77,3 +77,32 @@ def test_adam_floor_refuses_an_empty_run() -> None:
     )
     assert run.returncode != 0
     assert "--steps=0" in run.stderr and "expected both >= 1" in run.stderr
+
+
+def test_train_step_times_two_workflow_jobs() -> None:
+    """The benchmark's jobs run the training script's path (folds file, compile cache)."""
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "benchmarks" / "train_step.py"),
+            "--members=4",
+            "--steps=40",
+            "--epochs=1",
+            "--job-epochs=2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert (result["jobs"], result["job_epochs"]) == (2, 2)
+    assert result["jobs_member_steps_per_second"] > 0
+    assert result["jobs_logged_member_steps_per_second"] > 0
+    ratio = result["baseline_us_per_step"] / result["us_per_member_step"]
+    assert abs(result["ratio"] - ratio) < 1e-3 * ratio + 0.05
+    # The paper profile at paperrepro cost's 12 x 960 x 1881 x 10000 member-steps, one thread.
+    hours = 12 * 960 * 1881 * 10000 * result["us_per_member_step"] / 3.6e9
+    assert abs(result["paper_cpu_hours"] - hours) < 1e-3 * hours
