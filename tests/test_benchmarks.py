@@ -16,6 +16,18 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 import adam_floor  # noqa: E402
 
 
+def _benchmark(script: str, *args: str, timeout: int):
+    """``benchmarks/{script}`` run with ``args`` in a child process, as a user runs it."""
+    return subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / script), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
+        check=False,
+    )
+
+
 def _updated(update, model, steps: int = 30):
     """``update`` applied ``steps`` times (``adam_floor.update_scan``); the weights."""
     weights, state = update.init(model)
@@ -49,14 +61,7 @@ def test_written_out_adam_is_keras_adam_bit_for_bit() -> None:
 
 
 def test_adam_floor_prints_its_parts_and_ratio() -> None:
-    run = subprocess.run(
-        [sys.executable, str(REPO / "benchmarks" / "adam_floor.py"), "--steps=40", "--epochs=1"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
-        check=False,
-    )
+    run = _benchmark("adam_floor.py", "--steps=40", "--epochs=1", timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
     parts = ("trainer", "trainer_sgd", "adam_alone", "sgd_alone", "adam_no_sqrt_div")
@@ -67,34 +72,15 @@ def test_adam_floor_prints_its_parts_and_ratio() -> None:
 
 
 def test_adam_floor_refuses_an_empty_run() -> None:
-    run = subprocess.run(
-        [sys.executable, str(REPO / "benchmarks" / "adam_floor.py"), "--steps=0"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
-        check=False,
-    )
+    run = _benchmark("adam_floor.py", "--steps=0", timeout=120)
     assert run.returncode != 0
     assert "--steps=0" in run.stderr and "expected both >= 1" in run.stderr
 
 
 def test_train_step_times_two_workflow_jobs() -> None:
     """The benchmark's jobs run the training script's path (folds file, compile cache)."""
-    run = subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "benchmarks" / "train_step.py"),
-            "--members=4",
-            "--steps=40",
-            "--epochs=1",
-            "--job-epochs=2",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env={**os.environ, "PYTHONPATH": str(REPO / "src")},
-        check=False,
+    run = _benchmark(
+        "train_step.py", "--members=4", "--steps=40", "--epochs=1", "--job-epochs=2", timeout=600
     )
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
