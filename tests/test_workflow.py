@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from paperrepro.apps.cost import job_runtime_minutes
 from paperrepro.config import compose, to_dict
 from paperrepro.experiments.datagen import TIMING_FIELDS, RunRecord
 from paperrepro.robot.model import N_JOINTS
@@ -33,6 +34,21 @@ def test_dry_run_of_the_paper_profile(snakemake, tmp_path: Path) -> None:
     run = snakemake(tmp_path, "-n", "all", "--config", "profile=paper")
     assert run.returncode == 0, run.stderr
     assert "results/paper/robot/robot.urdf" in run.stdout + run.stderr
+    # Every training job's runtime limit (SLURM's) is job_runtime_minutes of its chunk.
+    cfg = compose(profile="paper")
+    jobs = re.findall(
+        r"^    output: .*?/folds(\d+)-(\d+)/metrics\.json\n(?:    .*\n)*?"
+        r"    wildcards: joint=\d+, epochs=(\d+)\n(?:    .*\n)*?    resources: .*?runtime=(\d+)",
+        run.stdout,
+        re.MULTILINE,
+    )
+    assert len(jobs) == N_JOINTS * len(cfg.train.epochs) * 60  # chunks of 16 of 960 folds
+    limits = {}
+    for first, last, epochs, runtime in jobs:
+        folds = int(last) - int(first) + 1
+        assert int(runtime) == job_runtime_minutes(cfg, int(epochs), folds), (epochs, folds)
+        limits[int(epochs), folds] = int(runtime)
+    assert limits[5000, 16] == 42 and limits[100, 16] == 12
 
 
 def test_training_jobs_go_first_by_the_epochs_left_in_their_joint(

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from paperrepro.apps.cost import cost, job_member_steps
+from paperrepro.apps.cost import cost, job_member_steps, job_runtime_minutes
 from paperrepro.config import compose
 
 REPO = Path(__file__).resolve().parents[2]
@@ -38,7 +38,7 @@ def test_tiny_profile_by_hand(python_m) -> None:
     assert "member-steps: 12 joints x 4 folds x 12 samples x 4 epochs = 2304\n" in run.stdout
 
 
-def test_the_paper_profile_matches_the_readme(paperrepro) -> None:
+def test_paper_profile_by_hand(paperrepro) -> None:
     run = paperrepro("cost", "profile=paper")
     assert run.returncode == 0, run.stderr
     figures = _figures(run.stdout)
@@ -55,6 +55,34 @@ def test_the_paper_profile_matches_the_readme(paperrepro) -> None:
     assert "training: 5040 jobs (12 joints x 7 milestones x 60 chunks of at most 16 folds)" in (
         run.stdout
     )
+
+
+def test_the_readme_example_is_the_commands_output(paperrepro) -> None:
+    # The README's example of `python -m paperrepro.cost profile=paper`, line by line, is
+    # what the command prints (its last line, the JSON, is left out of the example).
+    readme = (REPO / "README.md").read_text()
+    prompt = "$ python -m paperrepro.cost profile=paper\n"
+    assert prompt in readme, "README.md has no example of the cost command"
+    example = readme.split(prompt, 1)[1].split("```", 1)[0].strip("\n").splitlines()
+    run = paperrepro("cost", "profile=paper")
+    assert run.returncode == 0, run.stderr
+    assert example == run.stdout.strip().splitlines()[:-1]
+
+
+def test_slurm_runtime_limits_by_hand() -> None:
+    # The paper profile's chunks of 16 folds, 2500 epochs from milestone to milestone, 1881
+    # samples each: 75,240,000 member-steps at 2 x 12.4 us = 31.1 min -> 32, plus 10.
+    paper = compose(profile="paper")
+    assert job_runtime_minutes(paper, 5000, 16) == 42
+    assert job_runtime_minutes(paper, 100, 16) == 10 + 2  # 100 epochs: 1.24 min -> 2
+    # paper1's jobs are a joint's 4 folds: 2500 epochs 7.8 min -> 8, plus 10.
+    paper1 = compose(profile="paper1")
+    assert job_runtime_minutes(paper1, 10000, 4) == 18
+    # A retried job gets twice (three times, ...) its first limit.
+    assert job_runtime_minutes(paper1, 10000, 4, attempt=2) == 36
+    assert job_runtime_minutes(paper1, 10000, 4, attempt=3) == 54
+    with pytest.raises(ValueError, match="attempt=0"):
+        job_runtime_minutes(paper1, 10000, 4, attempt=0)
 
 
 def test_given_cycles_and_rate(python_m) -> None:

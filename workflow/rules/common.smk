@@ -1,19 +1,13 @@
 # Configuration: composed once at parse time from Snakemake's own --config.
 import ast
 import hashlib
-import math
 import os
 import sys
 from pathlib import Path
 
 import paperrepro
 
-from paperrepro.apps.cost import (
-    RUNTIME_MARGIN,
-    US_PER_MEMBER_STEP,
-    expected_cycles,
-    job_member_steps,
-)
+from paperrepro.apps.cost import job_runtime_minutes
 from paperrepro.config import (
     ConfigError,
     compose_from_snakemake,
@@ -171,14 +165,10 @@ def train_mem_mb(folds):
 
 
 def train_runtime(folds):
-    """A training job's minutes for ``folds`` folds: its member-steps (apps/cost.py) at the
-    estimate's rate, from the paper's cycles per run, RUNTIME_MARGIN times over, plus 10 min for
-    compiling, evaluating and saving (77 s measured with 960 folds)."""
+    """A training job's minutes for ``folds`` folds (apps/cost.py, job_runtime_minutes)."""
 
     def runtime(wildcards, attempt):
-        epochs = int(wildcards.epochs)
-        steps = job_member_steps(CFG, expected_cycles(CFG), epochs, folds)
-        return (10 + math.ceil(RUNTIME_MARGIN * steps * US_PER_MEMBER_STEP / 60e6)) * attempt
+        return job_runtime_minutes(CFG, int(wildcards.epochs), folds, attempt)
 
     return runtime
 

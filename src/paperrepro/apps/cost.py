@@ -22,6 +22,7 @@ a Hydra override of the experiment's config.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -90,6 +91,23 @@ def job_member_steps(cfg: Config, cycles: int, epochs: int, folds: int | None = 
     if folds is None:
         folds = cfg.train.n_splits * cfg.train.n_repeats
     return folds * train_samples(cfg, cycles) * (epochs - previous)
+
+
+# Minutes a training job's SLURM limit allows beyond its member-steps: compiling, evaluating
+# and saving (77 s measured for a job of 960 folds).
+RUNTIME_FIXED_MINUTES = 10
+
+
+def job_runtime_minutes(cfg: Config, epochs: int, folds: int, attempt: int = 1) -> int:
+    """SLURM's runtime limit, in minutes, for a training job of ``folds`` folds that ends at
+    milestone ``epochs`` (``workflow/rules/common.smk``): its member-steps from the paper's
+    cycles per run at ``RUNTIME_MARGIN`` times the estimate's rate, rounded up, plus
+    ``RUNTIME_FIXED_MINUTES``; a retried job (``attempt`` 2, 3, ...) gets that many times it."""
+    if attempt < 1:
+        raise ValueError(f"attempt={attempt}: expected at least 1")
+    steps = job_member_steps(cfg, expected_cycles(cfg), epochs, folds)
+    minutes = math.ceil(RUNTIME_MARGIN * steps * US_PER_MEMBER_STEP / 60e6)
+    return (RUNTIME_FIXED_MINUTES + minutes) * attempt
 
 
 def cost(cfg: Config, cycles: int, us_per_member_step: float) -> dict:
