@@ -217,6 +217,8 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
         summary["floor_by_leg_order_rmse_rad"]
     )
     assert summary["floor_neighbours"] >= 1 and summary["floor_rmse_rad"] >= 0.0
+    assert summary["floor_pair_radius_m"] == 0.01
+    assert summary["floor_pairs"] >= summary["floor_pairs_same_order"] >= 0
     save_dataset(dataset, summary, tmp_path / "cycles.npz", tmp_path / "summary.json")
     again = Dataset.from_npz(tmp_path / "cycles.npz")
     for key, array in dataset.npz_arrays().items():

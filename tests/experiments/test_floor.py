@@ -103,3 +103,46 @@ def test_one_run_has_no_floor_and_bad_shapes_are_one_line() -> None:
         learnability_floor(x, y, np.arange(3), np.zeros(3, bool), np.arange(2))
     with pytest.raises(ValueError, match="k=0: expected at least 1"):
         learnability_floor(x, y, np.arange(3), np.zeros(3, bool), k=0)
+
+
+def test_near_pairs_by_hand() -> None:
+    # Four cycles on a line at G - S = 0, 0.004, 0.02, 0.026 m; runs 1, 2, 2, 3; groups
+    # a, a, b, a. Pairs within 0.01 m: (0, 1) and (2, 3); (1, 2) is 0.016 m apart.
+    x = np.zeros((4, 4))
+    x[:, 2] = [0.0, 0.004, 0.02, 0.026]
+    y = np.array([0.0, 0.2, 1.0, 1.6])[:, None, None]
+    floor = learnability_floor(
+        x, y, np.array([1, 2, 2, 3]), np.zeros(4, bool), np.array(list("aaba")), k=1
+    )
+    assert floor.pair_radius_m == 0.01 and floor.pairs == 2
+    # Differences 0.2 and 0.6: sqrt(((0.04 + 0.36) / 2) / 2) = sqrt(0.1).
+    assert floor.pairs_rmse_rad == pytest.approx(np.sqrt(0.1))
+    assert floor.pairs_same_group == 1
+    assert floor.pairs_same_group_rmse_rad == pytest.approx(np.sqrt(0.04 / 2))
+    # Two cycles of one run are never a pair; a wider radius takes (0, 2) and (1, 3) in too.
+    assert learnability_floor(x, y, np.array([1, 1, 2, 2]), np.zeros(4, bool)).pairs == 0
+    wide = learnability_floor(x, y, np.array([1, 2, 2, 3]), np.zeros(4, bool), pair_radius_m=0.025)
+    assert wide.pairs == 4 and wide.pairs_same_group == 4  # (1, 2) is one run's; no groups
+    none = learnability_floor(x, y, np.arange(4), np.zeros(4, bool), pair_radius_m=0.001)
+    assert none.pairs == 0 and none.pairs_rmse_rad is None
+    with pytest.raises(ValueError, match=r"pair_radius_m=0\.0: expected a distance above 0 m"):
+        learnability_floor(x, y, np.arange(4), np.zeros(4, bool), pair_radius_m=0.0)
+
+
+def test_near_pairs_measure_the_spread_where_neighbours_smear_a_jump() -> None:
+    rng = np.random.default_rng(5)
+    n, sigma = 3000, 0.02
+    x = _inputs(n, rng)
+    d = x[:, 2:] - x[:, :2]
+    side = d[:, 0] > 0.1 * np.sin(5 * d[:, 1])  # a curved border across the inputs
+    y = 0.2 * _smooth(x) + np.where(side, 0.5, 0.0)[:, None, None]  # a jump of 0.5 rad there
+    y = y + rng.normal(0.0, sigma, y.shape)  # and a spread of sigma at every input
+    run = np.arange(n) // 2
+    floor = learnability_floor(x, y, run, np.arange(n) % 2 == 0, np.where(side, "b", "a"))
+    # Five neighbours across the border miss by a share of the jump: far above sigma.
+    assert floor.rmse_rad > 2 * sigma
+    # Pairs within 1 cm on the same side differ by the spread (and a little by the slope).
+    assert floor.pairs_same_group > 1000
+    assert floor.pairs_same_group_rmse_rad == pytest.approx(sigma, rel=0.1)
+    assert floor.pairs > floor.pairs_same_group  # a few pairs straddle the border
+    assert floor.pairs_rmse_rad > floor.pairs_same_group_rmse_rad

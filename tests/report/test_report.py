@@ -268,6 +268,20 @@ def test_report_gives_the_learnability_floor_and_the_miqps_assignments(inputs, h
     }
     text = build_report(dataclasses.replace(inputs, dataset=dataset))
     assert "5-nearest-neighbour" in text and "RMSE of 0.0981 rad (first cycles 0.1270" in text
+    assert "asked directly" not in text  # a summary without near pairs
+    pairs = {
+        "floor_pair_radius_m": 0.01,
+        "floor_pairs": 57,
+        "floor_pairs_rmse_rad": 0.0312,
+        "floor_pairs_same_order": 55,
+        "floor_pairs_same_order_rmse_rad": 0.0035,
+    }
+    text = build_report(dataclasses.replace(inputs, dataset=dataset | pairs))
+    assert (
+        "over the 57 pairs of cycles of different runs whose G - S lie within 1 cm of each "
+        "other, the targets' difference over sqrt(2) (their spread at one input) has an RMSE "
+        "of 0.0312 rad, and 0.0035 rad over the 55 pairs of the same leg order." in text
+    )
     assert has_row(text, ["legs 4-1-3-2", "40", "0.2000"])
     assert "8 distinct over 100 cycles; the most frequent, x, in 30.0%" in text
     assert has_row(text, ["x", "30", "30.0"])

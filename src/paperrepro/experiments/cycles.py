@@ -108,7 +108,8 @@ def _concatenate(parts: Sequence[Dataset]) -> Dataset:
 def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     """Gather every run into one :class:`Dataset`, with the summary: the counts, the
     learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
-    first and later cycles, and per leg order the MIQP chose) and the MIQP's chosen
+    first and later cycles, per leg order the MIQP chose, and the near pairs' spread, all and
+    of the same leg order) and the MIQP's chosen
     assignments (label -> cycles, most frequent first)."""
     parts: list[Dataset] = []
     statuses: Counter = Counter()
@@ -146,6 +147,11 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
         "floor_mean_trajectory_rmse_rad": floor.mean_rmse_rad,
         "floor_neighbours": floor.neighbours,
         "floor_by_leg_order_rmse_rad": floor.by_group,
+        "floor_pair_radius_m": floor.pair_radius_m,
+        "floor_pairs": floor.pairs,
+        "floor_pairs_rmse_rad": floor.pairs_rmse_rad,
+        "floor_pairs_same_order": floor.pairs_same_group,
+        "floor_pairs_same_order_rmse_rad": floor.pairs_same_group_rmse_rad,
         "cycles_by_leg_order": dict(sorted(Counter(orders).items())),
         "assignments": dict(sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))),
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},

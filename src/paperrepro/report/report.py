@@ -388,6 +388,17 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
             "targets jump (the MIQP switching leg orders), five neighbours smear the jump "
             "and a model that places it better can beat this estimate."
         )
+        if ds.get("floor_pairs"):
+            radius = 100.0 * ds.get("floor_pair_radius_m", float("nan"))
+            floor += (
+                " How far (S, G) determine the targets, asked directly: over the "
+                f"{ds['floor_pairs']} pairs of cycles of different runs whose G - S lie within "
+                f"{radius:g} cm of each other, the targets' difference over sqrt(2) (their "
+                "spread at one input) has an RMSE of "
+                f"{fmt(ds.get('floor_pairs_rmse_rad'))} rad, and "
+                f"{fmt(ds.get('floor_pairs_same_order_rmse_rad'))} rad over the "
+                f"{fmt(ds.get('floor_pairs_same_order'))} pairs of the same leg order."
+            )
     by_order = dict(ds.get("floor_by_leg_order_rmse_rad", {}))
     counts = dict(ds.get("cycles_by_leg_order", {}))
     if by_order:
