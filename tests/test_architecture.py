@@ -1,6 +1,6 @@
 """The package's floors: a module imports only from its own floor's package or lower ones.
 
-    ground   io, paper, config
+    ground   io, jobs, kernels, paper, config
     1        robot        (Sec. 2)
     2        planning     (Sec. 3)      learning (Sec. 5): neither imports the other
     3        sim          (world, the walk loop, the CM and PM policies)
@@ -29,6 +29,7 @@ FLOORS = {
     "__init__": 0,
     "io": 0,
     "jobs": 0,
+    "kernels": 0,
     "paper": 0,
     "config": 0,
     "robot": 1,

@@ -14,6 +14,7 @@ import yaml
 from paperrepro.apps.cost import job_runtime_minutes
 from paperrepro.config import compose, to_dict
 from paperrepro.experiments.datagen import TIMING_FIELDS, RunRecord
+from paperrepro.kernels import pin
 from paperrepro.robot.model import N_JOINTS
 
 
@@ -166,6 +167,8 @@ def test_tiny_profile_makes_the_dataset_and_figure_3(tiny_results: Path) -> None
         assert (out / "benchmarks" / "runs" / f"{span}.tsv").is_file()
         log = (out / "logs" / "runs" / f"{span}.log").read_text()
         assert all(f"run {r}: reached" in log for r in runs), log
+        if pin(environ={}, modules={}):  # this CPU has AVX2 and FMA: the jobs ran pinned
+            assert "'openblas': 'Haswell', 'piqp': 'piqp_python_avx2'}" in log, log
 
 
 def test_tiny_profile_trains_every_joint_through_both_milestones(tiny_results: Path) -> None:

@@ -12,6 +12,11 @@ sys.stderr = open(snakemake.log[0], "w")  # the log stays open for the whole job
 
 from paperrepro.config import DatagenConfig, WalkSetup, build  # noqa: E402
 from paperrepro.experiments.datagen import generate_run  # noqa: E402
+from paperrepro.kernels import in_effect  # noqa: E402
+
+# The kernels PIQP, OpenBLAS and numpy run here (paperrepro.kernels pins them alike on
+# every CPU with AVX2): results from two machines can differ only if these do.
+print(f"kernels: {in_effect()}", file=sys.stderr, flush=True)
 
 outputs = snakemake.output.runs
 runs = [int(Path(path).stem) for path in outputs]  # runs/{run}.npz
