@@ -22,6 +22,15 @@ from paperrepro.robot.stance import Robot  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
+# The longest files first: pytest-xdist (``--dist loadfile``, pyproject.toml) hands the files
+# to its two workers in the collected order, so these start at once, one a worker, and the
+# short files fill in beside them instead of leaving one long file to run alone at the end.
+FIRST = ("test_cluster.py", "test_workflow.py")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    items.sort(key=lambda item: FIRST.index(item.path.name) if item.path.name in FIRST else 2)
+
 
 @pytest.fixture(scope="session")
 def cfg() -> Config:

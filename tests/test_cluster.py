@@ -31,7 +31,9 @@ pytestmark = [pytest.mark.cluster, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 CLUSTER_SCRIPT = REPO / "tools" / "slurm_cluster.sh"
 PROFILE = REPO / "profiles" / "slurm"
-BUDGET_S = 600  # s: the cluster's start, the SLURM run and the comparison
+# s: the cluster's start, the SLURM run and the comparison. About 8 min on a quiet machine of
+# this kind; on a slower one, with the other test worker busy beside it, more than 10.
+BUDGET_S = 1200
 START_S = 180  # s: installing SLURM (apt-get) took 16-25 s, starting it 2 s
 COMPARE_S = 60
 
