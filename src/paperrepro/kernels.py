@@ -60,8 +60,8 @@ def pin(
     flags: frozenset[str] | None = None,
 ) -> bool:
     """Pin the kernels (module docstring) in ``environ`` and ``modules``; False where nothing
-    is pinned: a CPU without AVX2 and FMA, ``PAPERREPRO_NATIVE_KERNELS=1``, or nothing left
-    to pin. PIQP's build is pinned only if PIQP is not loaded yet."""
+    is pinned: a CPU without AVX2 and FMA, or ``PAPERREPRO_NATIVE_KERNELS=1``. PIQP's build is
+    pinned only if PIQP is not loaded yet."""
     if environ.get(NATIVE) == "1":
         return False
     if not REQUIRED_FLAGS <= (cpu_flags() if flags is None else flags):
@@ -82,10 +82,12 @@ def in_effect() -> dict[str, object]:
 
         numpy_simd = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
         try:
-            from threadpoolctl import threadpool_info
+            from threadpoolctl import threadpool_info  # scikit-learn's, pinned
         except ImportError:
-            threadpool_info = list
-        blas = [i for i in threadpool_info() if i.get("internal_api") == "openblas"]
+            pools = []
+        else:
+            pools = threadpool_info()
+        blas = [i for i in pools if i.get("internal_api") == "openblas"]
         openblas = blas[0].get("architecture") if blas else None
     piqp = [b for b in PIQP_BUILDS if f"piqp.{b}" in sys.modules]
     return {"numpy_simd": numpy_simd, "openblas": openblas, "piqp": piqp[0] if piqp else None}
