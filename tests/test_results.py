@@ -63,6 +63,15 @@ def test_the_staleness_check_sees_a_changed_key_but_not_an_execution_key() -> No
     sector = {**current, "datagen": {**current["datagen"], "heading_half_width_deg": 40.0}}
     assert results_config(before) == results_config(whole)
     assert results_config(before) != results_config(sector)
+    # Nested keys alike: the planner's MIQP decided from the measured state before its key.
+    planner = current["planner"]
+    miqp = {k: v for k, v in planner["miqp"].items() if k != "decide_from"}
+    older = {**current, "planner": {**planner, "miqp": miqp}}
+    as_then = {**current, "planner": {**planner, "miqp": {**miqp, "decide_from": "measured"}}}
+    nominal = {**current, "planner": {**planner, "miqp": {**miqp, "decide_from": "nominal"}}}
+    assert results_config(older) == results_config(as_then)
+    assert results_config(older) != results_config(nominal)
+    assert "decide_from" not in older["planner"]["miqp"]  # the input is left as it was
 
 
 @pytest.mark.parametrize("name", NAMES)

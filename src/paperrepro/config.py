@@ -185,6 +185,14 @@ class MiqpConfig:
     )
     # enumerate: exact enumeration with bounds (ours); scip: the same MIQP by SCIP.
     solver: Literal["enumerate", "scip"] = Field(description="MIQP solver")
+    # measured: the assignment is the MIQP's optimum from the measured state (COM position
+    # and velocity, the feet where they stand); nominal: from the canonical state about the
+    # measured stance centre (the state a cycle is meant to start in), so that it depends on
+    # the stance centre and the goal alone; the chosen assignment's QP is then solved from
+    # the measured state either way.
+    decide_from: Literal["nominal", "measured"] = Field(
+        description="state the discrete assignment is chosen from"
+    )
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -851,22 +859,43 @@ EXECUTION_KEYS = (
 )
 # Keys added after results were recorded, with the value that computes what the code did
 # before them: a recorded config without one is read with that value.
-ADDED_KEYS = {"datagen.heading_half_width_deg": 180.0}
+ADDED_KEYS = {
+    "datagen.heading_half_width_deg": 180.0,
+    "planner.miqp.decide_from": "measured",
+}
+
+
+def _copied(data: Any) -> Any:
+    """A copy of nested mappings as dicts (other values shared)."""
+    if isinstance(data, Mapping):
+        return {k: _copied(v) for k, v in data.items()}
+    return data
+
+
+def _parent(data: dict[str, Any], key: str) -> tuple[dict[str, Any] | None, str]:
+    """The mapping that holds dotted ``key`` in ``data`` (None if a level is missing), and
+    the key's last part."""
+    *groups, name = key.split(".")
+    for group in groups:
+        data = data.get(group)
+        if not isinstance(data, dict):
+            return None, name
+    return data, name
 
 
 def results_config(data: Mapping[str, Any]) -> dict[str, Any]:
     """A resolved config (as :func:`to_dict` or a saved ``config.yaml`` gives it) without
     :data:`EXECUTION_KEYS`: what two runs must share to compute the same outputs. A key of
     :data:`ADDED_KEYS` it lacks gets the value that reproduces the code before the key."""
-    kept = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+    kept = _copied(data)
     for key, value in ADDED_KEYS.items():
-        group, name = key.split(".")
-        if isinstance(kept.get(group), dict):
-            kept[group].setdefault(name, value)
+        parent, name = _parent(kept, key)
+        if parent is not None:
+            parent.setdefault(name, value)
     for key in EXECUTION_KEYS:
-        group, name = key.split(".")
-        if isinstance(kept.get(group), dict):
-            kept[group].pop(name, None)
+        parent, name = _parent(kept, key)
+        if parent is not None:
+            parent.pop(name, None)
     return kept
 
 

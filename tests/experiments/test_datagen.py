@@ -6,6 +6,7 @@ import dataclasses
 import shutil
 import subprocess
 import sys
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -138,9 +139,10 @@ def test_run_record_reads_back_what_it_wrote(run0, tmp_path) -> None:
 def test_a_foreign_or_incomplete_run_file_is_one_line(run0, tmp_path) -> None:
     arrays = run0.npz_arrays()
     cases = {
-        "format=1: expected 2": {**arrays, "format": np.array(1)},
-        "format='2': expected 2": {**arrays, "format": np.array("2")},
+        "format=2: expected 3": {**arrays, "format": np.array(2)},
+        "format='3': expected 3": {**arrays, "format": np.array("3")},
         "run file lacks ['cost']": {k: v for k, v in arrays.items() if k != "cost"},
+        "decided has shape (3,): expected": {**arrays, "decided": arrays["decided"][:3]},
         "steps has shape (3,): expected": {**arrays, "steps": arrays["steps"][:3]},
         "order has shape (12,): expected": {**arrays, "order": arrays["order"][:, 0]},
         "status='lost': expected one of": {**arrays, "status": np.array("lost")},
@@ -216,6 +218,12 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     assert sum(orders.values()) == len(x) and set(orders) == set(
         summary["floor_by_leg_order_rmse_rad"]
     )
+    # The state each kept cycle's assignment was chosen from, as its first iteration recorded.
+    expected = Counter(
+        str(record.decided[np.flatnonzero(record.cycle == c)[0]]) for c in dataset.cycle
+    )
+    assert summary["cycles_by_decision"] == dict(expected) and sum(expected.values()) == len(x)
+    assert set(expected) <= {"measured", "nominal"}
     assert summary["floor_neighbours"] >= 1 and summary["floor_rmse_rad"] >= 0.0
     assert summary["floor_pair_radius_m"] == 0.01
     assert summary["floor_pairs"] >= summary["floor_pairs_same_order"] >= 0

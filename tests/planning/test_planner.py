@@ -257,3 +257,59 @@ def test_the_swing_cost_is_the_sampled_paths_squared_acceleration() -> None:
     numeric = float(np.sum(acc**2) * dt)
     closed = float(swing_effort(np.hypot(0.06, 0.08), height, seconds))
     assert numeric == pytest.approx(closed, rel=1e-3)
+
+
+def heading_goal(degrees: float, distance: float = 0.5) -> np.ndarray:
+    angle = np.radians(degrees)
+    return distance * np.array([np.cos(angle), np.sin(angle)])
+
+
+@pytest.mark.parametrize("degrees", [-99.2, -99.8])
+def test_a_nominal_decision_ignores_the_measured_state_near_a_tie(degrees) -> None:
+    """Near -99.5 deg two leg orders cost about the same from rest: a COM velocity of 1 cm/s
+    decides between them when the measured state decides, and decides nothing under
+    decide_from=nominal, whose choice is the one from rest at the same stance centre."""
+    measured = planner_for(compose())
+    nominal = planner_for(compose(["planner.miqp.decide_from=nominal"]))
+    pose, joints, _, feet = at_rest(measured)
+    goal = heading_goal(degrees)
+    from_rest = measured.plan_cycle(pose, joints, np.zeros(3), feet, goal)
+    flips = 0
+    for velocity in ([0.01, 0.0, 0.0], [-0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, -0.01, 0.0]):
+        moving = np.array(velocity)
+        a = measured.plan_cycle(pose, joints, moving, feet, goal)
+        b = nominal.plan_cycle(pose, joints, moving, feet, goal)
+        flips += a.order != from_rest.order
+        assert a.decided_from == "measured" and b.decided_from == "nominal"
+        assert b.candidate == from_rest.candidate
+        # The nominal MIQP's certificate, the measured state's QP for the chosen assignment.
+        assert b.certificate.best_objective == pytest.approx(
+            from_rest.certificate.best_objective, rel=1e-9
+        )
+        np.testing.assert_allclose(b.com_solution.coeffs[0, :, 4], velocity[:2], atol=1e-9)
+    assert flips >= 1
+
+
+def test_a_nominal_decision_without_a_solution_from_the_measured_state_falls_back() -> None:
+    """Where the nominal choice's QP fails from the measured state, the measured state's
+    MIQP decides, and the plan says so."""
+    cfg = compose(["planner.miqp.decide_from=nominal"])
+    seen = {"measured": 0}
+
+    def refuse_first_measured(qp: com_qp.ComQp) -> com_qp.ComSolution:
+        if np.any(qp.start[:, 1] != 0.0):  # the nominal start is at rest
+            seen["measured"] += 1
+            if seen["measured"] == 1:
+                raise com_qp.ComQpSolverError("refused for the test")
+        return solve_com(qp)
+
+    planner = planner_for(cfg, solve=refuse_first_measured)
+    pose, joints, _, feet = at_rest(planner)
+    plan = planner.plan_cycle(pose, joints, np.array([0.01, 0.0, 0.0]), feet, heading_goal(-60))
+    assert plan.decided_from == "measured"
+    assert seen["measured"] > 1
+    alone = planner_for(compose()).plan_cycle(
+        pose, joints, np.array([0.01, 0.0, 0.0]), feet, heading_goal(-60)
+    )
+    assert plan.candidate == alone.candidate
+    np.testing.assert_array_equal(plan.joint_targets, alone.joint_targets)

@@ -35,12 +35,13 @@ KEPT_STATUSES = (WalkStatus.REACHED, WalkStatus.TIME_LIMIT)
 @dataclass(frozen=True)
 class RunCycles:
     """The complete cycles of one run: ``dataset`` (with provenance), each kept cycle's MIQP
-    ``assignments`` and leg ``orders`` (labels, in order) and the ``drops`` (reason ->
-    cycles)."""
+    ``assignments`` and leg ``orders`` (labels, in order), the state each was ``decided``
+    from (``"measured"`` or ``"nominal"``) and the ``drops`` (reason -> cycles)."""
 
     dataset: Dataset
     assignments: tuple[str, ...]
     orders: tuple[str, ...]
+    decided: tuple[str, ...]
     drops: Counter
 
 
@@ -50,7 +51,7 @@ def cycles_of(record: RunRecord) -> RunCycles:
     drops: Counter = Counter()
     status = record.status
     per_step = record.targets.shape[1]
-    xs, ys, numbers, labels, orders = [], [], [], [], []
+    xs, ys, numbers, labels, orders, decided = [], [], [], [], [], []
     for c in np.unique(record.cycle):
         rows = np.flatnonzero(record.cycle == c)
         steps = int(record.steps[rows].sum())
@@ -69,6 +70,7 @@ def cycles_of(record: RunRecord) -> RunCycles:
             label = assignment_label(record.order[first], record.stride[first], record.shift[rows])
             labels.append(label)
             orders.append("legs " + "-".join(str(int(leg) + 1) for leg in record.order[first]))
+            decided.append(str(record.decided[first]))
     samples = ITERATIONS_PER_CYCLE * per_step
     cycle = np.array(numbers, dtype=np.int64)
     dataset = Dataset(
@@ -78,7 +80,7 @@ def cycles_of(record: RunRecord) -> RunCycles:
         cycle=cycle,
         first=cycle == 0,
     )
-    return RunCycles(dataset, tuple(labels), tuple(orders), drops)
+    return RunCycles(dataset, tuple(labels), tuple(orders), tuple(decided), drops)
 
 
 def load_runs(paths: Sequence[str | os.PathLike[str]]) -> list[RunRecord]:
@@ -109,12 +111,14 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     """Gather every run into one :class:`Dataset`, with the summary: the counts, the
     learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
     first and later cycles, per leg order the MIQP chose, and the near pairs' spread, all and
-    of the same leg order) and the MIQP's chosen
-    assignments (label -> cycles, most frequent first)."""
+    of the same leg order), the MIQP's chosen
+    assignments (label -> cycles, most frequent first) and the states they were chosen from
+    (``planner.miqp.decide_from``; "measured" where the nominal choice had no solution)."""
     parts: list[Dataset] = []
     statuses: Counter = Counter()
     drops: Counter = Counter()
     assignments: Counter = Counter()
+    decided: Counter = Counter()
     orders: list[str] = []
     iterations = 0
     for record in load_runs(paths):
@@ -124,6 +128,7 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
         parts.append(kept.dataset)
         assignments.update(kept.assignments)
         orders.extend(kept.orders)
+        decided.update(kept.decided)
         drops.update(kept.drops)
     if not parts:
         raise DatasetError("no run files given: expected runs/{run}.npz for every run")
@@ -154,6 +159,7 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
         "floor_pairs_same_order_rmse_rad": floor.pairs_same_group_rmse_rad,
         "cycles_by_leg_order": dict(sorted(Counter(orders).items())),
         "assignments": dict(sorted(assignments.items(), key=lambda kv: (-kv[1], kv[0]))),
+        "cycles_by_decision": dict(sorted(decided.items())),
         "paper": {"runs": PAPER_RUNS, "cycles": PAPER_CYCLES},
     }
     return dataset, summary

@@ -33,7 +33,7 @@ from paperrepro.sim.policies import PlannerPolicy
 from paperrepro.sim.walker import WalkResult, WalkStatus, walk
 from paperrepro.sim.world import World
 
-RUN_FORMAT = 2  # bump when RunRecord's fields change
+RUN_FORMAT = 3  # bump when RunRecord's fields change
 TIMING_FIELDS = ("plan_s", "wall_s")  # wall-clock measurements: the only fields that vary
 ITERATION_FIELDS = (
     "cycle",
@@ -51,6 +51,7 @@ ITERATION_FIELDS = (
     "stride",
     "shift",
     "order",
+    "decided",
 )
 RUN_FIELDS = ("run", "start", "goal", "status", "reason", "D_m", "sim_time_s", "wall_s")
 
@@ -117,9 +118,10 @@ class RunRecord:
     ``cost (k,)`` its COM cost, ``plan_s (k,)`` its planning time (s), ``zmp_margin_min (k,)``
     the smallest planned-ZMP margin (m), and the MIQP's choice: the cycle's ``stride (k,)``
     (m), the iteration's own ``shift (k,)`` (samples before its lift-off) and the cycle's leg
-    ``order (k, 4)`` (0-based, in swing order). Per run: ``run``, ``start`` and ``goal (2,)``
-    (m), ``status`` and ``reason``, ``D_m`` (m), ``sim_time_s`` and ``wall_s`` (s). Its ``format``
-    array is :data:`RUN_FORMAT`.
+    ``order (k, 4)`` (0-based, in swing order), and ``decided (k,)``, the state it was chosen
+    from (``"measured"`` or ``"nominal"``, ``planner.miqp.decide_from``). Per run: ``run``,
+    ``start`` and ``goal (2,)`` (m), ``status`` and ``reason``, ``D_m`` (m), ``sim_time_s`` and
+    ``wall_s`` (s). Its ``format`` array is :data:`RUN_FORMAT`.
     """
 
     cycle: np.ndarray
@@ -137,6 +139,7 @@ class RunRecord:
     stride: np.ndarray
     shift: np.ndarray
     order: np.ndarray
+    decided: np.ndarray
     run: int
     start: np.ndarray
     goal: np.ndarray
@@ -178,6 +181,7 @@ class RunRecord:
                 rows["stride"].append(plan.candidate.stride)
                 rows["shift"].append(plan.candidate.shifts[k])
                 rows["order"].append(plan.order)
+                rows["decided"].append(plan.decided_from)
                 if done < per_step:
                     break  # the walk stopped inside this iteration
         shapes = {

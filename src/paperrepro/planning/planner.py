@@ -50,7 +50,7 @@ import numpy as np
 from paperrepro.config import PlannerConfig
 from paperrepro.paper import SAMPLES_PER_ITERATION
 from paperrepro.planning import com_qp, com_solve, com_structure, gait, miqp, miqp_scip
-from paperrepro.planning.cycle_miqp import CycleMiqp, Layout, Segment, swing_effort
+from paperrepro.planning.cycle_miqp import Assignment, CycleMiqp, Layout, Segment, swing_effort
 from paperrepro.planning.quintic import evaluate
 from paperrepro.planning.zmp import DegeneratePolygonError, support_polygon, zmp_at_height
 from paperrepro.robot import kinematics
@@ -99,8 +99,12 @@ class CyclePlan:
     plan_s: float  # wall time of the whole plan (MIQP and IK)
     qp_s: float  # wall time of the MIQP (its QP solves, or SCIP)
     qp_count: int  # QPs solved, bounds' relaxations included (0 under SCIP)
-    problem: CycleMiqp  # the cycle's MIQP, as built from the measured state
+    problem: CycleMiqp  # the MIQP the assignment was chosen on (from ``decided_from``'s state)
     ik_s: float  # wall time of the IK
+    # "measured" or "nominal": the state the assignment was chosen from; under
+    # decide_from=nominal, "measured" where the nominal choice had no solution from the
+    # measured state (the measured state's MIQP then decided).
+    decided_from: str = "measured"
 
     @property
     def iterations(self) -> int:
@@ -349,13 +353,18 @@ class CrawlPlanner:
         t_qp = time.perf_counter()
         try:
             problem = self.cycle_miqp(start, feet, centre, to_goal)
-            if self.cfg.miqp.solver == "scip":
-                assignment, solution, certificate = miqp_scip.solve(problem)
-                qp_count = 0
+            decided, qp_count, solution = "measured", 0, None
+            if self.cfg.miqp.decide_from == "nominal":
+                nominal, decision, qp_count = self._decide_nominal(centre, to_goal, prune)
+                if decision is not None:
+                    assignment, certificate = decision
+                    solution = self._follow(problem, nominal.layouts[assignment.layout], assignment)
+                    qp_count += 1
+            if solution is not None:
+                decided, problem = "nominal", nominal
             else:
-                assignment, solution, certificate, qp_count = self.solve_by_enumeration(
-                    problem, prune
-                )
+                assignment, solution, certificate, count = self._solve_miqp(problem, prune)
+                qp_count += count
         except miqp.Infeasible as exc:
             where = centre.round(4).tolist()
             raise PlanningError(f"no feasible cycle from {where}: {exc}") from None
@@ -387,7 +396,42 @@ class CrawlPlanner:
             qp_count=qp_count,
             problem=problem,
             ik_s=done - t_ik,
+            decided_from=decided,
         )
+
+    def nominal_start(self, centre: np.ndarray) -> np.ndarray:
+        """The canonical start state ``(2, 3)``: the whole robot's COM at rest at the nominal
+        stance's COM about the stance ``centre`` (the state a canonical cycle ends in)."""
+        return np.column_stack([centre + self.com_offset, np.zeros(2), np.zeros(2)])
+
+    def _solve_miqp(self, problem: CycleMiqp, prune: bool):
+        """The MIQP's optimum by the configured solver: assignment, solution, certificate and
+        the QPs solved (0 under SCIP)."""
+        if self.cfg.miqp.solver == "scip":
+            return (*miqp_scip.solve(problem), 0)
+        return self.solve_by_enumeration(problem, prune)
+
+    def _decide_nominal(self, centre: np.ndarray, to_goal: np.ndarray, prune: bool):
+        """The MIQP from the canonical state about ``centre`` (all four feet nominal), its
+        optimum ``(assignment, certificate)`` or None when it has none, and the QPs solved."""
+        stance = self.footholds(centre, np.zeros(2))
+        try:
+            problem = self.cycle_miqp(self.nominal_start(centre), stance, centre, to_goal)
+            assignment, _, certificate, count = self._solve_miqp(problem, prune)
+        except miqp.Infeasible:
+            return None, None, 0
+        return problem, (assignment, certificate), count
+
+    def _follow(self, problem: CycleMiqp, layout: Layout, chosen: Assignment):
+        """The QP solution of ``problem`` (the measured state's MIQP) under ``layout`` and
+        ``chosen``'s shifts, or None when ``problem`` lacks the layout or that QP has none."""
+        if layout not in problem.layouts:
+            return None
+        a = Assignment(problem.layouts.index(layout), chosen.shifts)
+        try:
+            return self.solve(problem.qp(a))
+        except (com_qp.ComQpInfeasible, com_qp.ComQpSolverError):
+            return None
 
     def _body_for_com(self, com: np.ndarray, feet: np.ndarray, rounds: int = 3):
         """Level body poses ``(n, 6)`` and joint angles ``(n, 12)`` whose COM is ``com[:, :2]``.

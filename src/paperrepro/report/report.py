@@ -420,11 +420,17 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
         others = f"{len(ranked) - TOP_ASSIGNMENTS} others"
         rows.append([others, fmt(rest), fmt(100.0 * rest / total, 1)])
     top_label, top = ranked[0]
+    decided = dict(ds.get("cycles_by_decision", {}))
+    if decided:
+        states = ", ".join(f"{k} state {fmt(v)}" for k, v in decided.items())
+        decided_text = f" Chosen from the {states} (cycles; `planner.miqp.decide_from`)."
+    else:
+        decided_text = ""
     return (
         floor + f"\n\nThe MIQP's chosen assignment per cycle: {len(ranked)} distinct over {total} "
         f"cycles; the most frequent, {top_label}, in {fmt(100.0 * top / total, 1)}% (a "
-        "formulation whose binaries decide nothing shows one assignment everywhere).\n\n"
-        + markdown_table(["assignment", "cycles", "share (%)"], rows)
+        "formulation whose binaries decide nothing shows one assignment everywhere)."
+        f"{decided_text}\n\n" + markdown_table(["assignment", "cycles", "share (%)"], rows)
     )
 
 
