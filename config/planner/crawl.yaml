@@ -20,6 +20,6 @@ miqp:
   switch_timing: shared                # or per_step: each leg step its own lift-off (docs/decisions.md)
   swing_weight: null                   # of the swing feet's squared acceleration; null: leg mass share
   solver: enumerate                    # or scip: the same MIQP by a general MIQP solver
-  decide_from: measured                # or nominal: the assignment chosen from the canonical state
-                                       # about the measured stance centre (docs/decisions.md)
+  decide_from: nominal                 # the assignment chosen from the canonical state about the
+                                       # measured stance centre; measured: from the measured state
   progress_weight: 20.0                # m/s^3, on the distance left after the cycle (m)

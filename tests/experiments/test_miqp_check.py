@@ -51,9 +51,16 @@ def test_scip_finds_the_optimum_of_a_recorded_default_miqp(tmp_path) -> None:
     assert check.scip_label == check.enumeration_label, check
 
 
-def test_a_scip_planned_cycle_walks_like_the_enumerations() -> None:
-    """planner.miqp.solver=scip plans the same cycle: same assignment, targets within 1e-5."""
-    over = [*SMALL, "planner.miqp.stride_fractions=[1.0]"]
+@pytest.mark.parametrize("decide_from", ["measured", "nominal"])
+def test_a_scip_planned_cycle_walks_like_the_enumerations(decide_from: str) -> None:
+    """planner.miqp.solver=scip plans the same cycle: same assignment, targets within 1e-5.
+    Under decide_from=nominal SCIP decides and piqp solves the chosen QP from the measured
+    state; under measured SCIP's solution is the plan's."""
+    over = [
+        *SMALL,
+        "planner.miqp.stride_fractions=[1.0]",
+        f"planner.miqp.decide_from={decide_from}",
+    ]
     plans = []
     for solver in ("enumerate", "scip"):
         cfg = compose([*over, f"planner.miqp.solver={solver}"])
@@ -68,8 +75,14 @@ def test_a_scip_planned_cycle_walks_like_the_enumerations() -> None:
         )
     enum, scip = plans
     assert scip.candidate == enum.candidate
-    assert scip.com_solution.status.startswith("SCIP_")
-    assert scip.com_solution.primal_residual <= 1e-7
+    assert scip.decided_from == enum.decided_from == decide_from
+    # SCIP solved the MIQP (no QP of piqp's), piqp then only the chosen QP under nominal.
+    assert scip.qp_count == (1 if decide_from == "nominal" else 0) < enum.qp_count
+    if decide_from == "measured":
+        assert scip.com_solution.status.startswith("SCIP_")
+        assert scip.com_solution.primal_residual <= 1e-7
+    else:
+        assert scip.com_solution.status == enum.com_solution.status == "PIQP_SOLVED"
     np.testing.assert_allclose(scip.joint_targets, enum.joint_targets, atol=1e-5)
     assert scip.certificate.best_objective == pytest.approx(
         enum.certificate.best_objective, rel=RTOL

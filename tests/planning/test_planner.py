@@ -269,7 +269,7 @@ def test_a_nominal_decision_ignores_the_measured_state_near_a_tie(degrees) -> No
     """Near -99.5 deg two leg orders cost about the same from rest: a COM velocity of 1 cm/s
     decides between them when the measured state decides, and decides nothing under
     decide_from=nominal, whose choice is the one from rest at the same stance centre."""
-    measured = planner_for(compose())
+    measured = planner_for(compose(["planner.miqp.decide_from=measured"]))
     nominal = planner_for(compose(["planner.miqp.decide_from=nominal"]))
     pose, joints, _, feet = at_rest(measured)
     goal = heading_goal(degrees)
@@ -308,7 +308,7 @@ def test_a_nominal_decision_without_a_solution_from_the_measured_state_falls_bac
     plan = planner.plan_cycle(pose, joints, np.array([0.01, 0.0, 0.0]), feet, heading_goal(-60))
     assert plan.decided_from == "measured"
     assert seen["measured"] > 1
-    alone = planner_for(compose()).plan_cycle(
+    alone = planner_for(compose(["planner.miqp.decide_from=measured"])).plan_cycle(
         pose, joints, np.array([0.01, 0.0, 0.0]), feet, heading_goal(-60)
     )
     assert plan.candidate == alone.candidate

@@ -287,6 +287,13 @@ def test_report_gives_the_learnability_floor_and_the_miqps_assignments(inputs, h
     assert has_row(text, ["x", "30", "30.0"])
     assert has_row(text, ["stride 0.100 m, shift 15", "10", "10.0"])
     assert has_row(text, ["3 others", "30", "30.0"])
+    assert "chosen from the" not in text  # a summary from before the decision was recorded
+    decided = {"cycles_by_decision": {"measured": 3, "nominal": 97}}
+    text = build_report(dataclasses.replace(inputs, dataset=dataset | decided))
+    assert (
+        "The assignments were chosen from the measured state in 3 cycles, the nominal state "
+        "in 97 cycles (`planner.miqp.decide_from`)." in text
+    )
 
 
 def test_report_names_the_code_it_was_made_by(inputs, tmp_path):

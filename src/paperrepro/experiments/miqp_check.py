@@ -1,7 +1,8 @@
 """The footstep MIQP of recorded cycles, solved twice: exact enumeration and SCIP.
 
 :func:`record_cycles` walks data-generation runs in PyBullet with the conventional method and
-keeps every cycle's MIQP as the planner built it from the measured state. :func:`cross_check`
+keeps every cycle's MIQP as the planner decided on it (built from the state
+``planner.miqp.decide_from`` names). :func:`cross_check`
 solves each with the planner's enumeration and with SCIP
 (:mod:`paperrepro.planning.miqp_scip`) and reports both optima, assignments and times. The
 test (``tests/experiments/test_miqp_check.py``) and ``benchmarks/miqp_scip.py`` use both.

@@ -36,6 +36,14 @@ acceleration, in closed form), and ``progress_weight * |G - centre_after|``, the
 stance centre will still have to go after the cycle. Solved exactly by enumeration with bounds
 (:meth:`CrawlPlanner.solve_by_enumeration`) or by SCIP (``planner.miqp.solver = scip``,
 :mod:`paperrepro.planning.miqp_scip`).
+
+Where two assignments cost about the same, a few mm or cm/s of the measured state decide
+between them, and that state is not in (S, G). With ``planner.miqp.decide_from = nominal``
+(the default) the MIQP is therefore solved from the canonical state about the measured stance
+centre (COM at rest at its nominal place, all four feet nominal), so that the choice depends
+on the stance centre and the goal alone; the chosen assignment's QP is then solved from the
+measured state, and where it has no solution there the measured state's MIQP decides
+(``CyclePlan.decided_from`` says which). ``measured`` decides from the measured state.
 """
 
 from __future__ import annotations

@@ -422,8 +422,8 @@ def dataset_markdown(ds: Mapping[str, Any]) -> str:
     top_label, top = ranked[0]
     decided = dict(ds.get("cycles_by_decision", {}))
     if decided:
-        states = ", ".join(f"{k} state {fmt(v)}" for k, v in decided.items())
-        decided_text = f" Chosen from the {states} (cycles; `planner.miqp.decide_from`)."
+        states = ", ".join(f"the {k} state in {fmt(v)} cycles" for k, v in decided.items())
+        decided_text = f" The assignments were chosen from {states} (`planner.miqp.decide_from`)."
     else:
         decided_text = ""
     return (
