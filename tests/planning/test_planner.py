@@ -274,6 +274,9 @@ def test_a_nominal_decision_ignores_the_measured_state_near_a_tie(degrees) -> No
     pose, joints, _, feet = at_rest(measured)
     goal = heading_goal(degrees)
     from_rest = measured.plan_cycle(pose, joints, np.zeros(3), feet, goal)
+    # From rest the measured state is the nominal one: the same cycle bit for bit.
+    nominal_rest = nominal.plan_cycle(pose, joints, np.zeros(3), feet, goal)
+    np.testing.assert_array_equal(nominal_rest.joint_targets, from_rest.joint_targets)
     flips = 0
     for velocity in ([0.01, 0.0, 0.0], [-0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, -0.01, 0.0]):
         moving = np.array(velocity)
