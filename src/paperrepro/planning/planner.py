@@ -37,13 +37,14 @@ stance centre will still have to go after the cycle. Solved exactly by enumerati
 (:meth:`CrawlPlanner.solve_by_enumeration`) or by SCIP (``planner.miqp.solver = scip``,
 :mod:`paperrepro.planning.miqp_scip`).
 
-Where two assignments cost about the same, a few mm or cm/s of the measured state decide
-between them, and that state is not in (S, G). With ``planner.miqp.decide_from = nominal``
-(the default) the MIQP is therefore solved from the canonical state about the measured stance
-centre (COM at rest at its nominal place, all four feet nominal), so that the choice depends
-on the stance centre and the goal alone; the chosen assignment's QP is then solved from the
-measured state, and where it has no solution there the measured state's MIQP decides
-(``CyclePlan.decided_from`` says which). ``measured`` decides from the measured state.
+Where two assignments cost about the same, a COM velocity of 1 cm/s at the cycle's start
+can decide between them, and that state is not in (S, G). With
+``planner.miqp.decide_from = nominal`` (the default) the MIQP is therefore solved from the
+canonical state about the measured stance centre (COM at rest at its nominal place, all four
+feet nominal), so that the choice depends on the stance centre and the goal alone; the chosen
+assignment's QP is then solved from the measured state, and where it has no solution there
+the measured state's MIQP decides (``CyclePlan.decided_from`` says which). ``measured``
+decides from the measured state.
 """
 
 from __future__ import annotations
@@ -361,16 +362,14 @@ class CrawlPlanner:
         t_qp = time.perf_counter()
         try:
             problem = self.cycle_miqp(start, feet, centre, to_goal)
-            decided, qp_count, solution = "measured", 0, None
+            decision, qp_count = None, 0
             if self.cfg.miqp.decide_from == "nominal":
-                nominal, decision, qp_count = self._decide_nominal(centre, to_goal, prune)
-                if decision is not None:
-                    assignment, certificate = decision
-                    solution = self._follow(problem, nominal.layouts[assignment.layout], assignment)
-                    qp_count += 1
-            if solution is not None:
-                decided, problem = "nominal", nominal
+                decision, qp_count = self._decide_nominal(problem, centre, to_goal, prune)
+            if decision is not None:
+                decided = "nominal"
+                problem, assignment, solution, certificate = decision
             else:
+                decided = "measured"
                 assignment, solution, certificate, count = self._solve_miqp(problem, prune)
                 qp_count += count
         except miqp.Infeasible as exc:
@@ -419,27 +418,26 @@ class CrawlPlanner:
             return (*miqp_scip.solve(problem), 0)
         return self.solve_by_enumeration(problem, prune)
 
-    def _decide_nominal(self, centre: np.ndarray, to_goal: np.ndarray, prune: bool):
-        """The MIQP from the canonical state about ``centre`` (all four feet nominal), its
-        optimum ``(assignment, certificate)`` or None when it has none, and the QPs solved."""
+    def _decide_nominal(self, measured: CycleMiqp, centre, to_goal, prune: bool):
+        """The assignment the MIQP from the canonical state about ``centre`` (all four feet
+        nominal) chooses, followed from the ``measured`` state: ``(nominal MIQP, assignment,
+        the measured state's QP solution under it, certificate)``, or None where the nominal
+        MIQP or that QP has no solution; and the QPs solved."""
         stance = self.footholds(centre, np.zeros(2))
         try:
-            problem = self.cycle_miqp(self.nominal_start(centre), stance, centre, to_goal)
-            assignment, _, certificate, count = self._solve_miqp(problem, prune)
+            nominal = self.cycle_miqp(self.nominal_start(centre), stance, centre, to_goal)
+            chosen, _, certificate, count = self._solve_miqp(nominal, prune)
         except miqp.Infeasible:
-            return None, None, 0
-        return problem, (assignment, certificate), count
-
-    def _follow(self, problem: CycleMiqp, layout: Layout, chosen: Assignment):
-        """The QP solution of ``problem`` (the measured state's MIQP) under ``layout`` and
-        ``chosen``'s shifts, or None when ``problem`` lacks the layout or that QP has none."""
-        if layout not in problem.layouts:
-            return None
-        a = Assignment(problem.layouts.index(layout), chosen.shifts)
+            return None, 0
+        layout = nominal.layouts[chosen.layout]
+        if layout not in measured.layouts:
+            return None, count
+        followed = Assignment(measured.layouts.index(layout), chosen.shifts)
         try:
-            return self.solve(problem.qp(a))
+            solution = self.solve(measured.qp(followed))
         except (com_qp.ComQpInfeasible, com_qp.ComQpSolverError):
-            return None
+            return None, count + 1
+        return (nominal, chosen, solution, certificate), count + 1
 
     def _body_for_com(self, com: np.ndarray, feet: np.ndarray, rounds: int = 3):
         """Level body poses ``(n, 6)`` and joint angles ``(n, 12)`` whose COM is ``com[:, :2]``.
