@@ -2,9 +2,6 @@
 # The paper's protocol (Sections 4-6): 400 runs, the full epoch sweep, batch size 1.
 exp: paper
 profile: paper
-planner:
-  miqp:
-    decide_from: measured      # as in the published paper1 run (docs/results/paper1) until it is rerun
 datagen:
   max_distance: 1.025          # m; the paper's dataset size: about 2508 cycles of 400 runs (docs/decisions.md)
 train:
