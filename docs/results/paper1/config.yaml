@@ -33,6 +33,7 @@ planner:
     switch_timing: shared
     swing_weight: null
     solver: enumerate
+    decide_from: nominal
 sim: {physics_hz: 180.0, gravity: 9.81, solver_iterations: 25, actuator: position,
   position_gain: 0.667, velocity_gain: 1.0, friction_anchor: true, friction_erp: 0.4}
 datagen: {runs: 400, seed: 0, min_distance: 0.2, max_distance: 1.025, runs_per_job: 10,
