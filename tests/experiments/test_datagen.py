@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from paperrepro.config import ConfigError, compose, walk_setup
-from paperrepro.experiments.cycles import clean
+from paperrepro.experiments.cycles import clean, heading_arc_deg
 from paperrepro.experiments.datagen import (
     ITERATION_FIELDS,
     TIMING_FIELDS,
@@ -64,10 +64,27 @@ def test_goal_headings_in_a_sector_round_the_papers_walk_move_only_the_heading()
         # the same uniform draw, scaled into the sector
         expected = -90.0 + np.degrees(np.arctan2(*(g - s)[::-1])) * 40.0 / 180.0
         assert heading == pytest.approx(expected, abs=1e-9)
+    default = compose()  # the default profile: a quarter circle round the paper's walk
+    pairs = [run_start_goal(walk_setup(default), default.datagen, run) for run in range(200)]
+    headings = [np.degrees(np.arctan2(g[1] - s[1], g[0] - s[0])) for s, g in pairs]
+    assert -135.0 <= min(headings) < -130.0 and -50.0 < max(headings) <= -45.0
+    assert compose(profile="paper").datagen.heading_half_width_deg == 180.0  # the whole circle
     with pytest.raises(ConfigError, match=r"heading_half_width_deg=200"):
         compose(["datagen.heading_half_width_deg=200"])
     with pytest.raises(ConfigError, match=r"^datagen.heading_half_width_deg=40: expected 180"):
         compose(["datagen.heading_half_width_deg=40", "eval.goal=[0,0]"])
+
+
+def test_the_goal_headings_arc_is_the_shortest_that_holds_them_all() -> None:
+    arc = heading_arc_deg(np.radians([-135.0, -90.0, -45.5]))
+    assert arc == pytest.approx({"from": -135.0, "to": -45.5, "span": 89.5})
+    arc = heading_arc_deg(np.radians([170.0, -170.0, 179.0, 175.0]))  # across 180 deg
+    assert arc == pytest.approx({"from": 170.0, "to": -170.0, "span": 20.0})
+    assert heading_arc_deg(np.radians([10.0])) == pytest.approx({"from": 10, "to": 10, "span": 0})
+    whole = heading_arc_deg(np.random.default_rng(0).uniform(-np.pi, np.pi, 200))
+    assert 340.0 < whole["span"] < 360.0
+    with pytest.raises(ValueError, match="no headings given"):
+        heading_arc_deg(np.array([]))
 
 
 def test_same_run_twice_gives_byte_identical_arrays(tiny) -> None:
@@ -201,6 +218,10 @@ def test_cleaning_keeps_complete_cycles_and_counts_drops(run0, tmp_path) -> None
     np.testing.assert_array_equal(dataset.cycle, [*range(cycles), *range(cycles - 1)])
     np.testing.assert_array_equal(dataset.first, dataset.cycle == 0)
     assert summary["cycles_first"] == 2
+    # Runs 0 and 1 start alike: their goal headings (S -> G at the start) span no arc.
+    heading = np.degrees(np.arctan2(-0.25 - record.S[0, 1], 0.0 - record.S[0, 0]))
+    arc = summary["goal_headings_deg"]
+    assert arc["span"] == 0.0 and arc["from"] == arc["to"] == pytest.approx(heading, abs=1e-9)
     for r, c in [(0, 0), (1, cycles - 2)]:  # any cycle traces back to its run's iterations
         row = np.flatnonzero((dataset.run == r) & (dataset.cycle == c))[0]
         rows = np.flatnonzero(record.cycle == c)

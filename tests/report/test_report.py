@@ -288,6 +288,13 @@ def test_report_gives_the_learnability_floor_and_the_miqps_assignments(inputs, h
     assert has_row(text, ["stride 0.100 m, shift 15", "10", "10.0"])
     assert has_row(text, ["3 others", "30", "30.0"])
     assert "chosen from the" not in text  # a summary from before the decision was recorded
+    assert "goal headings" not in text  # nor the headings' arc
+    arc = {"goal_headings_deg": {"from": -134.81, "to": -45.24, "span": 89.57}}
+    assert (
+        "The runs' goal headings (S -> G at each run's start) span 89.6 deg, counterclockwise "
+        "from -134.8 to -45.2 deg (the paper's walk: -90 deg)"
+        in build_report(dataclasses.replace(inputs, dataset=dataset | arc))
+    )
     decided = {"cycles_by_decision": {"measured": 3, "nominal": 97}}
     text = build_report(dataclasses.replace(inputs, dataset=dataset | decided))
     assert (

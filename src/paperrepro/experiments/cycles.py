@@ -107,13 +107,33 @@ def _concatenate(parts: Sequence[Dataset]) -> Dataset:
     return Dataset(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in FIELDS})
 
 
+def heading_arc_deg(headings: np.ndarray) -> dict[str, float]:
+    """The shortest arc of the circle that holds every heading (rad): ``from`` and ``to``
+    (deg, in [-180, 180]) counterclockwise, and its ``span`` (deg). One heading spans 0; the
+    headings of goals drawn round the whole circle span nearly 360."""
+    if len(headings) == 0:
+        raise ValueError("no headings given: expected at least one")
+    h = np.sort(np.mod(np.asarray(headings, dtype=float), 2.0 * np.pi))
+    gaps = np.diff(np.append(h, h[0] + 2.0 * np.pi))  # gaps[i]: from h[i] on to the next
+    widest = int(np.argmax(gaps))
+    lo, hi = h[(widest + 1) % len(h)], h[widest]
+
+    def deg(angle: float) -> float:
+        return float(np.degrees(np.arctan2(np.sin(angle), np.cos(angle))))
+
+    span = max(0.0, float(np.degrees(2.0 * np.pi - gaps[widest])))  # equal headings: 0, not -1e-14
+    return {"from": deg(lo), "to": deg(hi), "span": span}
+
+
 def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     """Gather every run into one :class:`Dataset`, with the summary: the counts, the
     learnability floor (:func:`~paperrepro.experiments.floor.learnability_floor`, overall,
     first and later cycles, per leg order the MIQP chose, and the near pairs' spread, all and
     of the same leg order), the MIQP's chosen
-    assignments (label -> cycles, most frequent first) and the states they were chosen from
-    (``planner.miqp.decide_from``; "measured" where the nominal choice had no solution)."""
+    assignments (label -> cycles, most frequent first), the states they were chosen from
+    (``planner.miqp.decide_from``; "measured" where the nominal choice had no solution) and
+    the arc the runs' goal headings span (:func:`heading_arc_deg`, each run's first cycle's
+    S -> G: the directions the data covers)."""
     parts: list[Dataset] = []
     statuses: Counter = Counter()
     drops: Counter = Counter()
@@ -136,6 +156,7 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
     x, y = dataset.X, dataset.Y
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise DatasetError("the gathered dataset has non-finite values")
+    to_goal = x[dataset.first, 2:] - x[dataset.first, :2]  # G - S at each run's start
     floor = learnability_floor(x, y, dataset.run, dataset.first, np.array(orders, dtype=str))
     summary = {
         "runs": len(paths),
@@ -143,6 +164,7 @@ def clean(paths: Sequence[str | os.PathLike[str]]) -> tuple[Dataset, dict]:
         "iterations": iterations,
         "cycles_kept": len(x),
         "cycles_first": int(dataset.first.sum()),
+        "goal_headings_deg": heading_arc_deg(np.arctan2(to_goal[:, 1], to_goal[:, 0])),
         "cycles_dropped": sum(drops.values()),
         "dropped_because": dict(sorted(drops.items())),
         "shapes": {"X": list(x.shape), "Y": list(y.shape)},

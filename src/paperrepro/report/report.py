@@ -590,6 +590,25 @@ def _table6_words() -> str:
     )
 
 
+def _headings_sentence(ds: Mapping[str, Any]) -> str:
+    """The directions the runs' goals lie in (``goal_headings_deg``), beside the paper's walk:
+    a policy learns only the headings its data covers."""
+    arc = ds.get("goal_headings_deg")
+    if not arc:
+        return ""  # a summary from before the arc was recorded
+    walk = math.degrees(
+        math.atan2(
+            paper.EVAL_GOAL[1] - paper.EVAL_START[1], paper.EVAL_GOAL[0] - paper.EVAL_START[0]
+        )
+    )
+    return (
+        f" The runs' goal headings (S -> G at each run's start) span {arc['span']:.1f} deg, "
+        f"counterclockwise from {arc['from']:.1f} to {arc['to']:.1f} deg (the paper's walk: "
+        f"{walk:g} deg), the directions the learned policy is trained for "
+        "(`datagen.heading_half_width_deg`)."
+    )
+
+
 def build_report(inputs: ReportInputs) -> str:
     """The reproduction report as Markdown."""
     tol = inputs.relative_tolerance
@@ -627,7 +646,7 @@ def build_report(inputs: ReportInputs) -> str:
         "## Dataset (Section 4, Figure 3)",
         f"{ds['runs']} runs ({by_status}), {ds.get('iterations', MISSING)} iterations, "
         f"{ds['cycles_kept']} cycles kept, {ds['cycles_dropped']} dropped; the paper: "
-        f"{paper.RUNS} runs, {paper.CYCLES} cycles.",
+        f"{paper.RUNS} runs, {paper.CYCLES} cycles.{_headings_sentence(ds)}",
         dataset_markdown(ds).rstrip(),
         f"![Figure 3: joint trajectories of the data]({figs.fig3})",
         "## Training (Figure 6)",
