@@ -82,19 +82,21 @@ def random_rows(n: int, members: int, steps: int, epochs: int, seed: int) -> np.
     return st.epoch_rows(train_idx, orders)
 
 
-def time_stacked(members: int, steps: int, epochs: int) -> dict:
-    """Seconds per member-step of a stacked model of ``members`` folds (after compiling)."""
+def time_stacked(members: int, steps: int, epochs: int, fused: bool | None = None) -> dict:
+    """Seconds per member-step of a stacked model of ``members`` folds (after compiling), with
+    the trainer's Adam update (``fused=None``), the fused kernel or Keras' ``stateless_apply``."""
     from paperrepro.learning import stacked as st
 
     X, Y = synthetic(PAPER_CYCLES)
     # As the trainer: each step gathered as it runs.
     rows = random_rows(len(X), members, steps, epochs + 1, seed=members)
     model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
+    scan = st.EpochScan(model, fused=fused)
     start = time.perf_counter()
-    st.fit_rows(model, X, Y, rows[:steps], steps)  # compiles
+    scan.fit(X, Y, rows[:steps], steps)  # compiles
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
-    losses = st.fit_rows(model, X, Y, rows[steps:], steps, initial_epoch=1)
+    losses = scan.fit(X, Y, rows[steps:], steps, initial_epoch=1)
     seconds = time.perf_counter() - start
     assert np.all(np.isfinite(losses)) and np.all(losses[-1] < losses[0] * 1.5)
     return {
@@ -318,6 +320,18 @@ def main() -> None:
             f"({row['us_per_step']:8.1f} us/step, first epoch {row['first_epoch_s']:.1f} s)"
         )
     best = min(by_k, key=lambda k: by_k[k]["us_per_member_step"])
+    # The same group with Keras' own update (the same bits), in this run: what the fused
+    # kernel gains.
+    from paperrepro.learning import fused_adam
+
+    print(fused_adam.describe())
+    keras_update = None
+    if fused_adam.available():
+        keras_update = time_stacked(DEFAULT_MAX_MEMBERS, args.steps, args.epochs, fused=False)
+        print(
+            f"stacked JAX, K={DEFAULT_MAX_MEMBERS:3d}, Keras' stateless_apply: "
+            f"{keras_update['us_per_member_step']:7.2f} us/member-step"
+        )
     jobs = run_jobs(args.jobs, args.job_epochs, args.threads) if args.jobs else []
     for job in jobs:
         print(
@@ -359,6 +373,10 @@ def main() -> None:
         "baseline_us_per_step": round(baseline["us_per_step"], 2),
         "ratio": round(ratio, 1),
         "best_members": best,
+        "fused_adam": fused_adam.status() is None,
+        "keras_update_us_per_member_step": (
+            round(keras_update["us_per_member_step"], 3) if keras_update else None
+        ),
         "us_per_member_step_by_members": {
             str(k): round(v["us_per_member_step"], 3) for k, v in by_k.items()
         },

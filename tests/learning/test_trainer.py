@@ -28,6 +28,7 @@ import numpy as np
 
 from paperrepro.config import TrainConfig
 from paperrepro.io import save_npz
+from paperrepro.learning import fused_adam
 from paperrepro.learning import stacked as st
 from paperrepro.learning.dataset import DatasetError
 from paperrepro.learning.folds import fold_indices, member_seed, order_generator
@@ -167,11 +168,23 @@ def test_outputs_and_metrics(four_epochs: Path) -> None:
     assert np.all(losses[-1] < losses[0])  # every fold learns
 
 
-def test_stacked_training_equals_separate_fits_bitwise_on_jax(tmp_path: Path, data) -> None:
+@pytest.mark.parametrize("update", ["fused", "keras"])
+def test_stacked_training_equals_separate_fits_bitwise_on_jax(
+    tmp_path: Path, data, update: str, monkeypatch
+) -> None:
     # 8 folds in stacked models of at most 3 members (groups of 3, 2, 3): every member must
-    # end with exactly the weights and Adam state of its own plain Keras fit.
+    # end with exactly the weights and Adam state of its own plain Keras fit, whether the
+    # trainer's Adam update runs in the fused kernel or in Keras' stateless_apply.
+    if update == "fused" and not fused_adam.available():
+        pytest.skip(f"fused Adam unavailable: {fused_adam.status()}")
+    calls = []
+    kernel = fused_adam.dense_adam
+    monkeypatch.setattr(fused_adam, "dense_adam", lambda *a: calls.append(1) or kernel(*a))
+    if update == "keras":
+        monkeypatch.setattr(fused_adam, "available", lambda: False)
     cfg = small_config(n_repeats=2)
     train_joint(*data, JOINT, cfg, 3, None, tmp_path, max_members=3)
+    assert bool(calls) is (update == "fused")  # traced into the epoch scans, or not at all
     for f, alone in enumerate(separate_fits(*data, cfg, 3)):
         stacked = keras.saving.load_model(tmp_path / f"fold{f}.keras")
         for got, want in zip(stacked.get_weights(), alone.get_weights(), strict=True):

@@ -33,10 +33,14 @@ if cfg.backend == "jax":
 without_matplotlib()  # Keras imports pyplot if it can; a training job draws nothing
 
 from paperrepro.io import log_to_stderr  # noqa: E402
+from paperrepro.learning import fused_adam  # noqa: E402
 from paperrepro.learning.compile_cache import compile_cache  # noqa: E402
 from paperrepro.learning.trainer import load_joint, train_folds  # noqa: E402
 
 log_to_stderr()  # progress lines into the job's log
+if cfg.backend == "jax":
+    # Which Adam update the trainer runs (both give the same bits; docs/decisions.md).
+    print(fused_adam.describe(), file=sys.stderr, flush=True)
 
 joint, milestone = int(snakemake.wildcards.joint), int(snakemake.wildcards.epochs)
 # XLA's compiled programs shared between jobs (JAX only; changes no output).

@@ -34,6 +34,7 @@ import numpy as np
 from keras import ops
 from keras.src.trainers.data_adapters.data_adapter import DataAdapter
 
+from paperrepro.learning import fused_adam
 from paperrepro.learning.model import (
     ACTIVATIONS,
     INPUTS,
@@ -65,8 +66,12 @@ class StackedDense(keras.layers.Layer):
         )
 
     def call(self, x):
-        y = ops.einsum("bki,kio->bko", x, self.kernel)
-        return self.activation(ops.add(y, self.bias))
+        return self.apply(x, self.kernel, self.bias)
+
+    def apply(self, x, kernel, bias):
+        """The layer's output for ``x`` with the weights ``kernel`` and ``bias``."""
+        y = ops.einsum("bki,kio->bko", x, kernel)
+        return self.activation(ops.add(y, bias))
 
     def compute_output_shape(self, input_shape):
         return (*input_shape[:-1], self.units)
@@ -500,13 +505,35 @@ class EpochScan:
     variables stay on the device, donated from epoch to epoch, and go back into the Keras
     variables once at the end of :meth:`fit`. The arithmetic of a step is Keras' own, so
     the result equals ``fit`` bit for bit (``tests/learning/test_trainer.py``).
+
+    With ``fused`` (default: where :mod:`~paperrepro.learning.fused_adam` can be had) the
+    update of the three kernels runs in that module's compiled pass instead of
+    ``stateless_apply``, and the biases' in Keras' formula written out: the same bits
+    (``tests/learning/test_fused_adam.py``), 7.3 against 10.2 us per member-step.
     """
 
-    def __init__(self, model: keras.Model):
+    def __init__(self, model: keras.Model, fused: bool | None = None):
         import jax
 
         self.model = model
         self.members = members_of(model)
+        if fused is None:
+            fused = fused_adam.available() and _plain_adam(model.optimizer)
+        elif fused:
+            if not _plain_adam(model.optimizer):
+                raise ValueError("fused Adam: the model's optimizer is not Keras' plain Adam")
+            reason = fused_adam.status()
+            if reason is not None:
+                raise fused_adam.FusedAdamUnavailable(reason)
+        self.fused = bool(fused)
+        if self.fused:
+            self._dense = [layer for layer in model.layers if isinstance(layer, StackedDense)]
+            weights = [w for layer in self._dense for w in (layer.kernel, layer.bias)]
+            if [id(w) for w in weights] != [id(w) for w in model.trainable_variables]:
+                raise ValueError("fused Adam: expected the weights of StackedDense layers only")
+            self._layout = _adam_layout(model)
+            names = [v.name for v in model.optimizer.variables]
+            self._lr = names.index("learning_rate")
         self._epoch = jax.jit(self._scan, donate_argnums=(0, 1))
 
     @classmethod
@@ -532,9 +559,47 @@ class EpochScan:
         # gathered here, so no epoch is ever laid out on the host (45 ms an epoch).
         x, y = X[rows][None], Y[rows][None]
         (_, y_pred), grads = jax.value_and_grad(self._loss, has_aux=True)(trainable, x, y)
-        trainable, optimizer = self.model.optimizer.stateless_apply(optimizer, grads, trainable)
+        if self.fused:
+            trainable, optimizer = self._fused_update(trainable, optimizer, grads, x)
+        else:
+            trainable, optimizer = self.model.optimizer.stateless_apply(optimizer, grads, trainable)
         total = total + ops.sum(ops.mean(ops.square(y - y_pred), axis=-1), axis=0)
         return (trainable, optimizer, total), None
+
+    def _fused_update(self, trainable, optimizer, grads, x):
+        """Keras' Adam ``update_step`` for every weight (``keras.optimizers.Adam``): the
+        kernels in :func:`fused_adam.dense_adam` from their gradients' factors (each layer's
+        input, recomputed here as ``StackedDense.call`` computes it, which XLA merges with the
+        forward pass, and its bias gradient), the biases as Keras writes the update."""
+        import jax.numpy as jnp
+
+        opt = self.model.optimizer
+        step, firsts, seconds = self._layout
+        t = ops.cast(optimizer[step] + 1, "float32")
+        beta_1_power = ops.power(ops.cast(opt.beta_1, "float32"), t)
+        beta_2_power = ops.power(ops.cast(opt.beta_2, "float32"), t)
+        alpha = ops.cast(optimizer[self._lr], "float32") * ops.sqrt(1 - beta_2_power)
+        alpha = alpha / (1 - beta_1_power)
+        scalars = jnp.stack(
+            [alpha, *(jnp.float32(c) for c in (1 - opt.beta_1, 1 - opt.beta_2, opt.epsilon))]
+        )
+        inputs, h = [], x  # (1, K, n_in) each
+        for layer, dense in enumerate(self._dense):
+            inputs.append(h[0])
+            h = dense.apply(h, trainable[2 * layer], trainable[2 * layer + 1])
+        optimizer = list(optimizer)
+        new = list(trainable)
+        for i, (w, g) in enumerate(zip(trainable, grads, strict=True)):
+            m, v = optimizer[firsts[i]], optimizer[seconds[i]]
+            if i % 2 == 0:  # a kernel: its gradient is inputs[layer] (x) its bias gradient
+                w, m, v = fused_adam.dense_adam(scalars, inputs[i // 2], grads[i + 1], w, m, v)
+            else:
+                m = m + (g - m) * (1 - opt.beta_1)
+                v = v + (ops.square(g) - v) * (1 - opt.beta_2)
+                w = w - (m * alpha) / (ops.sqrt(v) + opt.epsilon)
+            new[i], optimizer[firsts[i]], optimizer[seconds[i]] = w, m, v
+        optimizer[step] = optimizer[step] + 1
+        return new, optimizer
 
     def _scan(self, trainable, optimizer, X, Y, rows):
         import jax
@@ -571,6 +636,21 @@ class EpochScan:
         for variable, value in zip(model.optimizer.variables, optimizer, strict=True):
             variable.assign(value)
         return np.stack(losses)
+
+
+def _plain_adam(optimizer) -> bool:
+    """Whether ``optimizer`` is Keras' Adam with nothing but its update (what the fused
+    kernel computes): no AMSGrad, weight decay, clipping, EMA or gradient accumulation."""
+    return (
+        type(optimizer) is keras.optimizers.Adam
+        and not optimizer.amsgrad
+        and optimizer.weight_decay is None
+        and optimizer.clipnorm is None
+        and optimizer.clipvalue is None
+        and optimizer.global_clipnorm is None
+        and not optimizer.use_ema
+        and not optimizer.gradient_accumulation_steps
+    )
 
 
 def predict_members(model: keras.Model, xs: np.ndarray) -> np.ndarray:

@@ -1,0 +1,188 @@
+"""Keras' Adam update of the stacked Dense kernels as one compiled C++ pass (an XLA FFI call).
+
+A member-step of the trainer (``stacked.EpochScan``) is a forward pass, a backward pass and
+Keras' Adam update of 12,656 parameters; the update is most of it. XLA computes the update of
+each kernel in separate loops (first moment, second moment, weight), each recomputing the
+kernel's gradient, an outer product at batch size 1. ``dense_adam.cc`` does the three in one
+pass, from the product's two factors (the layer's input and its bias gradient), with the same
+arithmetic XLA emits (the same roundings, the same fused multiply-adds), so the weights and
+moments equal Keras' bit for bit (``tests/learning/test_fused_adam.py``). The biases
+(304 parameters) keep XLA's update, written as Keras writes it.
+
+The kernel is compiled on first use by the system's C++ compiler (``$CXX``, else ``c++``)
+against jaxlib's FFI headers, into ``$XDG_CACHE_HOME/paperrepro`` (``~/.cache/paperrepro``),
+named by a hash of its source, flags, compiler and jaxlib, and written under a temporary name
+then renamed, so that jobs starting together do not read a half-written library. Where it
+cannot be had (no compiler, a compiler error, a CPU without AVX2 and FMA, not x86-64, or
+``PAPERREPRO_FUSED_ADAM=0``), :func:`status` says why and the trainer runs Keras' own
+``stateless_apply`` instead: the same bits, slower.
+
+Import this module only after :func:`paperrepro.learning.backend.configure` (JAX).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from paperrepro.kernels import REQUIRED_FLAGS, cpu_flags
+
+SOURCE = Path(__file__).with_name("dense_adam.cc")
+TARGET = "paperrepro_dense_adam"  # the FFI target's name
+SYMBOL = "PaperreproDenseAdam"  # the handler the library exports
+# AVX2 and FMA intrinsics; no contraction but the FMAs the source writes, no errno for sqrt.
+FLAGS = ("-O3", "-mavx2", "-mfma", "-ffp-contract=off", "-fno-math-errno", "-std=c++17")
+SWITCH = "PAPERREPRO_FUSED_ADAM"  # "0": Keras' update, not the fused kernel
+BUILD_SECONDS = 300
+
+_state: dict[str, str | None] = {}  # "reason": why not (None: registered)
+
+
+class FusedAdamUnavailable(RuntimeError):
+    """The fused kernel cannot be built or loaded here (the message says why)."""
+
+
+def cache_dir() -> Path:
+    """Where the compiled kernel is kept: ``$XDG_CACHE_HOME/paperrepro`` or
+    ``~/.cache/paperrepro``."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "paperrepro"
+
+
+def _compiler() -> str:
+    name = os.environ.get("CXX", "c++")
+    path = shutil.which(name)
+    if path is None:
+        raise FusedAdamUnavailable(f"no C++ compiler: {name!r} not found (set CXX)")
+    return path
+
+
+def _compiler_version(compiler: str) -> str:
+    try:
+        out = subprocess.run(
+            [compiler, "--version"], capture_output=True, text=True, timeout=30, check=True
+        )
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise FusedAdamUnavailable(f"C++ compiler {compiler} does not run: {exc}") from None
+    return out.stdout.splitlines()[0] if out.stdout else ""
+
+
+def build(directory: str | os.PathLike[str] | None = None) -> Path:
+    """The compiled kernel (built if missing) in ``directory`` (default :func:`cache_dir`)."""
+    import jax
+    import jaxlib
+
+    compiler = _compiler()
+    digest = hashlib.sha256()
+    for part in (
+        SOURCE.read_bytes(),
+        " ".join(FLAGS).encode(),
+        _compiler_version(compiler).encode(),
+        jaxlib.__version__.encode(),
+    ):
+        digest.update(part)
+        digest.update(b"\0")
+    out_dir = Path(directory) if directory is not None else cache_dir()
+    library = out_dir / f"dense_adam-{digest.hexdigest()[:16]}.so"
+    if library.exists():
+        return library
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{library.name}.", suffix=".tmp")
+        os.close(fd)
+    except OSError as exc:
+        raise FusedAdamUnavailable(f"cannot write the kernel to {out_dir}: {exc}") from None
+    command = [compiler, *FLAGS, "-shared", "-fPIC", "-w", f"-I{jax.ffi.include_dir()}"]
+    try:
+        done = subprocess.run(
+            [*command, str(SOURCE), "-o", tmp],
+            capture_output=True,
+            text=True,
+            timeout=BUILD_SECONDS,
+        )
+        if done.returncode != 0:
+            lines = [line for line in done.stderr.splitlines() if "error" in line.lower()]
+            first = (lines or done.stderr.splitlines() or ["no message"])[0]
+            raise FusedAdamUnavailable(f"{Path(compiler).name} failed on {SOURCE.name}: {first}")
+        os.replace(tmp, library)
+    except subprocess.TimeoutExpired:
+        raise FusedAdamUnavailable(f"compiling {SOURCE.name} took over {BUILD_SECONDS} s") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return library
+
+
+def _why_not() -> str | None:
+    if os.environ.get(SWITCH, "1") == "0":
+        return f"{SWITCH}=0"
+    if platform.machine().lower() not in {"x86_64", "amd64"}:
+        return f"the kernel is x86-64 code, this machine is {platform.machine()}"
+    missing = sorted(REQUIRED_FLAGS - cpu_flags())
+    if missing:
+        return f"the CPU lacks {', '.join(missing)}"
+    return None
+
+
+def status() -> str | None:
+    """None when the kernel is registered with XLA (built and loaded first if need be); else
+    why not, in one line. Decided once per process."""
+    if "reason" not in _state:
+        reason = _why_not()
+        if reason is None:
+            try:
+                library = ctypes.cdll.LoadLibrary(str(build()))
+                import jax
+
+                handler = getattr(library, SYMBOL)
+                jax.ffi.register_ffi_target(TARGET, jax.ffi.pycapsule(handler), platform="cpu")
+            except (FusedAdamUnavailable, OSError, AttributeError) as exc:
+                reason = str(exc)
+        _state["reason"] = reason
+    return _state["reason"]
+
+
+def available() -> bool:
+    """Whether the fused kernel is registered (:func:`status`)."""
+    return status() is None
+
+
+def describe() -> str:
+    """One line for a job's log: which Adam update the trainer runs."""
+    reason = status()
+    if reason is None:
+        return f"Adam update: fused kernel ({SOURCE.name}) for the Dense kernels"
+    return f"Adam update: Keras' stateless_apply (fused kernel unavailable: {reason})"
+
+
+def dense_adam(scalars, a, d, w, m, v):
+    """One Adam step of a stacked kernel ``w`` (K, n_in, n_out) with moments ``m``, ``v``,
+    from its gradient's factors ``a`` (K, n_in) and ``d`` (K, n_out): ``(w, m, v)`` updated.
+    ``scalars`` = (alpha, 1 - beta_1, 1 - beta_2, epsilon), float32. :func:`status` first."""
+    import jax
+
+    reason = status()
+    if reason is not None:
+        raise FusedAdamUnavailable(f"fused Adam not registered: {reason}")
+    shape = jax.ShapeDtypeStruct(w.shape, w.dtype)
+    call = jax.ffi.ffi_call(TARGET, (shape, shape, shape), input_output_aliases={3: 0, 4: 1, 5: 2})
+    return call(scalars, a, d, w, m, v)
+
+
+__all__ = [
+    "SOURCE",
+    "SWITCH",
+    "FusedAdamUnavailable",
+    "available",
+    "build",
+    "cache_dir",
+    "dense_adam",
+    "describe",
+    "status",
+]
