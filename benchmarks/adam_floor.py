@@ -6,7 +6,9 @@ epoch (``paperrepro.learning.stacked.EpochScan``), and the stacked trainer must 
 ``fit``'s bits. This benchmark times, in one run, at the trainer's group size (K = 4) on one
 thread, 1881 steps an epoch:
 
-- ``trainer``: the trainer's epoch, Keras' Adam (what the workflow runs);
+- ``trainer``: the trainer's epoch, Keras' Adam as the workflow runs it (the Dense kernels'
+  update in ``paperrepro.learning.fused_adam``'s compiled pass where it can be built);
+- ``trainer_keras_update``: the same with Keras' ``stateless_apply`` (the same bits);
 - ``trainer_sgd``: the same epoch with Keras' SGD (``w -= lr * g``): forward and backward
   with the cheapest update;
 - ``adam_alone``: Keras' Adam ``stateless_apply`` alone on the same K = 4 weights, in the
@@ -17,9 +19,10 @@ thread, 1881 steps an epoch:
 - ``adam_by_hand``: Adam's formula written out as Keras computes it (a check that the
   written-out form costs what Keras' does, so the line above compares like with like).
 
-The floor of a member-step with Keras' Adam kept bit for bit is then about
+The floor of a member-step with Keras' Adam run by XLA is then about
 ``trainer_sgd - sgd_alone + adam_alone`` (forward and backward, plus the update at its cost
-alone), and ``ratio`` is the trainer's member-step over that floor. Times are medians of
+alone), and ``ratio`` is the trainer's member-step over that floor: below 1 where the fused
+kernel runs, which makes the update's three passes over each kernel one. Times are medians of
 ``--epochs`` epochs after one that compiles, in microseconds per member-step; the parts
 take their epochs in turn, round by round, so that the machine's drift falls on all alike.
 
@@ -42,8 +45,10 @@ from paperrepro.learning.backend import configure, without_tensorflow
 MEMBERS = 4  # the trainer's group size (trainer.DEFAULT_MAX_MEMBERS)
 
 
-def trainer_epoch(optimizer: str, steps: int, epochs: int):
-    """One epoch of the trainer (``EpochScan.fit``) with Keras' Adam or SGD, per call."""
+def trainer_epoch(optimizer: str, steps: int, epochs: int, fused: bool | None = None):
+    """One epoch of the trainer (``EpochScan.fit``) with Keras' Adam or SGD, per call; Adam's
+    update as the trainer runs it (``fused=None``), in the fused kernel or in Keras'
+    ``stateless_apply``."""
     import jax.numpy as jnp
     import keras
 
@@ -63,7 +68,7 @@ def trainer_epoch(optimizer: str, steps: int, epochs: int):
             steps_per_execution=steps,
         )
         model.optimizer.build(model.trainable_variables)
-    scan = st.EpochScan.of(model)
+    scan = st.EpochScan(model, fused=fused)
     done = [0]
 
     def run():
@@ -173,8 +178,12 @@ def main() -> None:
     from paperrepro.learning.model import ADAM_DEFAULTS
 
     steps, epochs = args.steps, args.epochs
+    from paperrepro.learning import fused_adam
+
+    print(fused_adam.describe())
     runs = {
         "trainer": trainer_epoch("adam", steps, epochs),
+        "trainer_keras_update": trainer_epoch("adam", steps, epochs, fused=False),
         "trainer_sgd": trainer_epoch("sgd", steps, epochs),
         "adam_alone": update_epoch(
             KerasUpdate(keras.optimizers.Adam(learning_rate=0.001, **ADAM_DEFAULTS)), steps
@@ -199,9 +208,10 @@ def main() -> None:
     floor = us["trainer_sgd"] - us["sgd_alone"] + us["adam_alone"]
     ratio = us["trainer"] / floor
     print(
-        f"floor with Keras' Adam: {floor:.2f} us/member-step (forward and backward "
+        f"floor with Keras' Adam run by XLA: {floor:.2f} us/member-step (forward and backward "
         f"{us['trainer_sgd'] - us['sgd_alone']:.2f} + Adam alone {us['adam_alone']:.2f}); "
-        f"the trainer is {ratio:.2f}x it; square root and division "
+        f"the trainer is {ratio:.2f}x it (with Keras' stateless_apply "
+        f"{us['trainer_keras_update'] / floor:.2f}x); square root and division "
         f"{us['adam_by_hand'] - us['adam_no_sqrt_div']:.2f} us of Adam"
     )
     result = {

@@ -64,7 +64,8 @@ def test_adam_floor_prints_its_parts_and_ratio() -> None:
     run = _benchmark("adam_floor.py", "--steps=40", "--epochs=1", timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
-    parts = ("trainer", "trainer_sgd", "adam_alone", "sgd_alone", "adam_no_sqrt_div")
+    parts = ("trainer", "trainer_keras_update", "trainer_sgd", "adam_alone", "sgd_alone")
+    parts += ("adam_no_sqrt_div",)
     assert all(result[f"us_{p}"] > 0 for p in parts)
     floor = result["us_trainer_sgd"] - result["us_sgd_alone"] + result["us_adam_alone"]
     assert abs(result["floor_us"] - floor) < 2e-3
@@ -85,6 +86,10 @@ def test_train_step_times_two_workflow_jobs() -> None:
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert (result["jobs"], result["job_epochs"]) == (2, 2)
+    if result["fused_adam"]:  # the same group with Keras' own update, timed beside it
+        assert result["keras_update_us_per_member_step"] > 0
+    else:
+        assert result["keras_update_us_per_member_step"] is None
     assert result["jobs_member_steps_per_second"] > 0
     assert result["jobs_logged_member_steps_per_second"] > 0
     ratio = result["baseline_us_per_step"] / result["us_per_member_step"]
