@@ -105,10 +105,19 @@ def test_trainer_uses_the_kernel_where_available() -> None:
     assert st.EpochScan(model).fused is fused_adam.available()
 
 
-def test_other_optimizers_refuse_the_kernel() -> None:
+@pytest.mark.parametrize(
+    "optimizer",
+    [
+        lambda: keras.optimizers.Adam(amsgrad=True),
+        lambda: keras.optimizers.Adam(keras.optimizers.schedules.ExponentialDecay(1e-3, 10, 0.9)),
+        lambda: keras.optimizers.Adam(clipnorm=1.0),
+        lambda: keras.optimizers.SGD(),
+    ],
+    ids=["amsgrad", "schedule", "clipnorm", "sgd"],
+)
+def test_other_optimizers_refuse_the_kernel(optimizer) -> None:
     model = st.initial_stacked(range(2))
-    model.compile(optimizer=keras.optimizers.Adam(amsgrad=True), loss=st.member_mse_sum)
-    model.optimizer.build(model.trainable_variables)
+    model.compile(optimizer=optimizer(), loss=st.member_mse_sum)
     assert st.EpochScan(model).fused is False
     with pytest.raises(ValueError, match="not Keras' plain Adam"):
         st.EpochScan(model, fused=True)

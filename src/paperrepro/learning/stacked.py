@@ -517,6 +517,8 @@ class EpochScan:
 
         self.model = model
         self.members = members_of(model)
+        if not model.optimizer.built:
+            model.optimizer.build(model.trainable_variables)
         if fused is None:
             fused = fused_adam.available() and _plain_adam(model.optimizer)
         elif fused:
@@ -640,9 +642,11 @@ class EpochScan:
 
 def _plain_adam(optimizer) -> bool:
     """Whether ``optimizer`` is Keras' Adam with nothing but its update (what the fused
-    kernel computes): no AMSGrad, weight decay, clipping, EMA or gradient accumulation."""
+    kernel computes): a learning rate held in a variable (no schedule), no AMSGrad, weight
+    decay, clipping, EMA or gradient accumulation."""
     return (
         type(optimizer) is keras.optimizers.Adam
+        and any(v.name == "learning_rate" for v in optimizer.variables)
         and not optimizer.amsgrad
         and optimizer.weight_decay is None
         and optimizer.clipnorm is None
