@@ -61,7 +61,6 @@ def trainer_epoch(optimizer: str, steps: int, epochs: int, fused: bool | None = 
     from paperrepro.learning import stacked as st
 
     X, Y = synthetic(PAPER_CYCLES)
-    X, Y = jnp.asarray(X), jnp.asarray(Y)  # on the device once, as in the trainer's calls
     rows = random_rows(len(X), MEMBERS, steps, epochs, seed=0).reshape(epochs, steps, MEMBERS)
     model = st.initial_stacked(range(MEMBERS))
     if optimizer == "adam":
@@ -75,6 +74,8 @@ def trainer_epoch(optimizer: str, steps: int, epochs: int, fused: bool | None = 
         )
         model.optimizer.build(model.trainable_variables)
     scan = st.EpochScan(model, fused=fused)
+    if not scan.fused:  # the scan's cycles on the device once; the kernel's stay in numpy
+        X, Y = jnp.asarray(X), jnp.asarray(Y)
     done = [0]
 
     def run():

@@ -138,19 +138,18 @@ def plain_step(layers, x, y, alpha: float):
 
 
 def epoch(layers, X, Y, rows, alpha):
-    """:func:`fused_adam.mlp_epoch` on numpy arrays: the layers and the losses, numpy."""
-    import jax.numpy as jnp
-
-    out, losses = fused_adam.mlp_epoch(
-        jnp.asarray(CONSTS),
-        jnp.asarray(st.LOSS_REDUCTION, dtype="int32"),
-        jnp.asarray(alpha, dtype="float32"),
-        jnp.asarray(X),
-        jnp.asarray(Y),
-        jnp.asarray(rows, dtype="int32"),
-        [tuple(jnp.asarray(x) for x in layer) for layer in layers],
+    """:func:`fused_adam.mlp_epoch` on copies of ``layers``: the layers and the losses."""
+    out = [tuple(np.array(x) for x in layer) for layer in layers]
+    losses = fused_adam.mlp_epoch(
+        CONSTS,
+        st.LOSS_REDUCTION,
+        np.asarray(alpha, dtype="float32"),
+        X,
+        Y,
+        np.asarray(rows, dtype="int32"),
+        out,
     )
-    return [tuple(np.asarray(x) for x in layer) for layer in out], np.asarray(losses)
+    return out, losses
 
 
 @pytest.fixture
@@ -180,19 +179,69 @@ def test_fused_epoch_differs_from_a_plain_ieee_step(one_step) -> None:
 
 @needs_kernel
 def test_kernel_refuses_mismatched_shapes(one_step) -> None:
-    import jax
-
     X, Y, layers, rows = one_step
     bad = [layers[0], layers[1], (layers[2][0][:, :, :16], *layers[2][1:])]  # w of 16 outputs
-    # XLA reports the kernel's refusal as its runtime error (a ValueError where JAX maps
-    # INVALID_ARGUMENT to one).
-    refused = (jax.errors.JaxRuntimeError, ValueError)
-    with pytest.raises(refused, match="expected w, m, v"):
+    with pytest.raises(ValueError, match=r"expected layer 2's m .* of shape \(2, 48, 16\)"):
         epoch(bad, X, Y, rows, [1e-3])
-    with pytest.raises(refused, match="a row index is out of range"):
+    with pytest.raises(ValueError, match="a row index is out of range"):
         epoch(layers, X, Y, np.array([[3, 8]]), [1e-3])
     with pytest.raises(ValueError, match="expected 6 arrays per layer"):
         epoch([layers[0][:5], *layers[1:]], X, Y, rows, [1e-3])
+    # Layers that do not chain: the kernel's own check.
+    rng = np.random.default_rng(1)
+    twelve = tuple(
+        rng.random((2, 12, 48) if i < 3 else (2, 48)).astype("float32") for i in range(6)
+    )
+    with pytest.raises(ValueError, match="layers must chain"):
+        epoch([layers[0], twelve, layers[2]], X, Y, rows, [1e-3])
+    with pytest.raises(ValueError, match=r"expected alpha .* of shape \(1,\)"):
+        epoch(layers, X, Y, rows, [1e-3, 1e-3])
+    with pytest.raises(ValueError, match="expected X a C-contiguous numpy float32"):
+        epoch(layers, X.astype("float64"), Y, rows, [1e-3])
+    frozen = [tuple(np.array(x) for x in layer) for layer in layers]
+    frozen[0][0].flags.writeable = False
+    with pytest.raises(ValueError, match="expected layer 0's w a C-contiguous writable"):
+        fused_adam.mlp_epoch(CONSTS, st.LOSS_REDUCTION, np.ones(1, "float32"), X, Y,
+                             rows.astype("int32"), frozen)  # fmt: skip
+
+
+@needs_kernel
+def test_kernel_keeps_the_callers_floating_point_mode(one_step) -> None:
+    # The kernel runs in XLA's mode (denormals flushed, as the extreme-moments test needs) and
+    # gives the caller's mode back: numpy still makes a denormal after it.
+    X, Y, layers, rows = one_step
+    tiny = np.float32(1e-38)
+    assert tiny * np.float32(0.01) != 0
+    epoch(layers, X, Y, rows, [1e-3])
+    assert tiny * np.float32(0.01) != 0
+
+
+@needs_kernel
+@pytest.mark.parametrize("learning_rate", [0.001, 0.01, 3e-4])
+def test_step_sizes_equal_keras_under_xla(learning_rate: float) -> None:
+    # EpochScan.alphas in numpy against Keras' Adam formula run by XLA (keras.ops in a jit),
+    # for every step up to 2e5 (past it both betas' powers are below float32's epsilon) and
+    # steps of long runs, float32 rounding of the step number included.
+    import jax
+    from keras import ops
+
+    model = st.compile_stacked(st.initial_stacked(range(2)), learning_rate, 4)
+    scan = st.EpochScan(model, fused=True)
+    opt = model.optimizer
+
+    @jax.jit
+    def keras_alphas(iterations):  # keras.optimizers.Adam.update_step's alpha, per step
+        t = ops.cast(iterations + 1, "float32")
+        beta_1_power = ops.power(ops.cast(opt.beta_1, "float32"), t)
+        beta_2_power = ops.power(ops.cast(opt.beta_2, "float32"), t)
+        lr = ops.cast(opt.learning_rate, "float32")
+        return lr * ops.sqrt(1 - beta_2_power) / (1 - beta_1_power)
+
+    for start, steps in ((0, 200_000), (16_777_000, 1_000), (140_000_000, 1_000)):
+        want = np.asarray(keras_alphas(np.arange(start, start + steps, dtype=np.int64)))
+        got = scan.alphas(start, steps)
+        assert got.dtype == np.float32
+        assert np.array_equal(got, want), f"steps from {start}"
 
 
 def test_trainer_uses_the_kernel_where_available() -> None:

@@ -1,4 +1,4 @@
-"""Keras' training of a stacked MLP, a whole epoch as one compiled C++ call (an XLA FFI call).
+"""Keras' training of a stacked MLP, a whole epoch as one compiled C++ call.
 
 A member-step of the trainer (``stacked.EpochScan``) is a forward pass, a backward pass and
 Keras' Adam update of 12,656 parameters. XLA runs it as some thirty small programs per step
@@ -7,20 +7,20 @@ kernel's gradient, an outer product at batch size 1). ``mlp_epoch.cc`` runs a wh
 every member in one call: per step the forward pass, the loss, the backward pass and the
 update of every kernel and bias (each kernel in one pass from its gradient's two factors, the
 layer's input and its bias gradient), each with the arithmetic XLA emits for Keras' step (the
-same order of sums, the same roundings, the same fused multiply-adds), so the weights, moments
-and losses equal Keras' bit for bit (``tests/learning/test_fused_adam.py``). What is left is
-bound by the CPU's divider: a correctly rounded square root and division per parameter
-(``benchmarks/adam_floor.py``, ``sqrt_div_alone``).
+same order of sums, the same roundings, the same fused multiply-adds, XLA's floating-point
+mode), so the weights, moments and losses equal Keras' bit for bit
+(``tests/learning/test_fused_adam.py``). What is left is bound by the CPU's divider: a
+correctly rounded square root and division per parameter (``benchmarks/adam_floor.py``,
+``sqrt_div_alone``). It is called through ``ctypes`` on numpy arrays, updated in place: no
+XLA program to trace or compile per job, no copy of the state per epoch.
 
 The kernel is compiled on first use by the system's C++ compiler (``$CXX``, else ``c++``)
-against jaxlib's FFI headers, into ``$XDG_CACHE_HOME/paperrepro`` (``~/.cache/paperrepro``),
-named by a hash of its source, flags, compiler and jaxlib, and written under a temporary name
-then renamed, so that jobs starting together do not read a half-written library. Where it
-cannot be had (no compiler, a compiler error, a CPU without AVX2 and FMA, not x86-64, or
-``PAPERREPRO_FUSED_ADAM=0``), :func:`status` says why and the trainer runs Keras' own
-``stateless_apply`` instead: the same bits, slower.
-
-Import this module only after :func:`paperrepro.learning.backend.configure` (JAX).
+into ``$XDG_CACHE_HOME/paperrepro`` (``~/.cache/paperrepro``), named by a hash of its
+source, flags and compiler, and written under a temporary name then renamed, so that jobs
+starting together do not read a half-written library. Where it cannot be had (no compiler,
+a compiler error, a CPU without AVX2 and FMA, not x86-64, or ``PAPERREPRO_FUSED_ADAM=0``),
+:func:`status` says why and the trainer runs Keras' own ``stateless_apply`` instead: the
+same bits, slower.
 """
 
 from __future__ import annotations
@@ -34,18 +34,19 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from paperrepro.kernels import REQUIRED_FLAGS, cpu_flags
 
 SOURCE = Path(__file__).with_name("mlp_epoch.cc")
-TARGET = "paperrepro_mlp_epoch"  # the FFI target's name
-SYMBOL = "PaperreproMlpEpoch"  # the handler the library exports
+SYMBOL = "paperrepro_mlp_epoch"  # the C function the library exports
 PER_LAYER = 6  # arrays per layer: w, m, v, b, mb, vb
 # AVX2 and FMA intrinsics; no contraction but the FMAs the source writes, no errno for sqrt.
 FLAGS = ("-O3", "-mavx2", "-mfma", "-ffp-contract=off", "-fno-math-errno", "-std=c++17")
 SWITCH = "PAPERREPRO_FUSED_ADAM"  # "0": the scan of Keras' step, not the fused kernel
 BUILD_SECONDS = 300
 
-_state: dict[str, str | None] = {}  # "reason": why not (None: registered)
+_state: dict[str, object] = {}  # "reason": why not (None: loaded); "epoch": the function
 
 
 class FusedAdamUnavailable(RuntimeError):
@@ -79,16 +80,12 @@ def _compiler_version(compiler: str) -> str:
 
 def build(directory: str | os.PathLike[str] | None = None) -> Path:
     """The compiled kernel (built if missing) in ``directory`` (default :func:`cache_dir`)."""
-    import jax
-    import jaxlib
-
     compiler = _compiler()
     digest = hashlib.sha256()
     for part in (
         SOURCE.read_bytes(),
         " ".join(FLAGS).encode(),
         _compiler_version(compiler).encode(),
-        jaxlib.__version__.encode(),
     ):
         digest.update(part)
         digest.update(b"\0")
@@ -102,7 +99,7 @@ def build(directory: str | os.PathLike[str] | None = None) -> Path:
         os.close(fd)
     except OSError as exc:
         raise FusedAdamUnavailable(f"cannot write the kernel to {out_dir}: {exc}") from None
-    command = [compiler, *FLAGS, "-shared", "-fPIC", "-w", f"-I{jax.ffi.include_dir()}"]
+    command = [compiler, *FLAGS, "-shared", "-fPIC", "-w"]
     try:
         done = subprocess.run(
             [*command, str(SOURCE), "-o", tmp],
@@ -137,21 +134,25 @@ def _why_not() -> str | None:
 
 
 def status() -> str | None:
-    """None when the kernel is registered with XLA (built and loaded first if need be); else
-    why not, in one line. Decided once per process."""
+    """None when the kernel is loaded (built first if need be); else why not, in one line.
+    Decided once per process."""
     if "reason" not in _state:
         reason = _why_not()
         if reason is None:
             try:
-                library = ctypes.cdll.LoadLibrary(str(build()))
-                import jax
-
-                handler = getattr(library, SYMBOL)
-                jax.ffi.register_ffi_target(TARGET, jax.ffi.pycapsule(handler), platform="cpu")
+                epoch = getattr(ctypes.CDLL(str(build())), SYMBOL)
             except (FusedAdamUnavailable, OSError, AttributeError) as exc:
                 reason = str(exc)
+            else:
+                i64, ptr = ctypes.c_int64, ctypes.c_void_p
+                # consts, window, pad, alpha, steps, K, rows, X, Y, n_rows, n_layers, dims,
+                # state, losses, error, error_size
+                epoch.argtypes = [ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr, i64, i64, ptr]
+                epoch.argtypes += [ptr, ptr, ctypes.c_char_p, i64]
+                epoch.restype = ctypes.c_int
+                _state["epoch"] = epoch
         _state["reason"] = reason
-    return _state["reason"]
+    return _state["reason"]  # type: ignore[return-value]
 
 
 def available() -> bool:
@@ -170,31 +171,71 @@ def describe() -> str:
     )
 
 
-def mlp_epoch(consts, reduction, alpha, X, Y, rows, layers):
-    """One epoch of a stacked MLP (ReLU hidden layers, a linear output, ``member_mse_sum``):
-    for each of ``rows`` (steps, K) int32 (member k's sample of step t: ``X[rows[t, k]]``,
-    ``Y[rows[t, k]]``) the forward pass, the loss, the backward pass and Adam's update, with
-    XLA's arithmetic for Keras' step. ``layers``: each layer's ``(w, m, v, b, mb, vb)``;
-    ``alpha`` (steps,) Adam's step size of each step; ``consts`` = (1 - beta_1, 1 - beta_2,
-    epsilon, c, 1/n_out) float32, c the output gradient's scale; ``reduction`` = (window,
-    pad) int32 of the loss's sum. Returns the layers updated and each member's summed loss
-    (K,). :func:`status` first."""
-    import jax
+def _array(name: str, x, dtype: str, shape: tuple[int, ...], writable: bool = False):
+    if not (
+        isinstance(x, np.ndarray)
+        and x.dtype == dtype
+        and x.shape == shape
+        and x.flags.c_contiguous
+        and (x.flags.writeable or not writable)
+    ):
+        got = f"{type(x).__name__} {getattr(x, 'dtype', '?')} {getattr(x, 'shape', '?')}"
+        raise ValueError(
+            f"mlp_epoch: expected {name} a C-contiguous {'writable ' * writable}numpy {dtype} "
+            f"array of shape {shape}, got {got}"
+        )
+    return x.ctypes.data
 
+
+def mlp_epoch(consts, reduction, alpha, X, Y, rows, layers) -> np.ndarray:
+    """One epoch of a stacked MLP (ReLU hidden layers, a linear output, ``member_mse_sum``),
+    on numpy arrays, in place: for each of ``rows`` (steps, K) int32 (member k's sample of
+    step t: ``X[rows[t, k]]``, ``Y[rows[t, k]]``, float32) the forward pass, the loss, the
+    backward pass and Adam's update, with XLA's arithmetic for Keras' step. ``layers``: each
+    layer's ``(w, m, v, b, mb, vb)`` float32, w, m, v (K, n_in, n_out) and b, mb, vb (K,
+    n_out), updated in place; ``alpha`` (steps,) float32 Adam's step size of each step;
+    ``consts`` = (1 - beta_1, 1 - beta_2, epsilon, c, 1/n_out) float32, c the output
+    gradient's scale; ``reduction`` = (window, pad) of the loss's sum. Returns each member's
+    summed loss (K,) float32. :func:`status` first."""
     reason = status()
     if reason is not None:
-        raise FusedAdamUnavailable(f"fused Adam not registered: {reason}")
-    if any(len(layer) != PER_LAYER for layer in layers):
+        raise FusedAdamUnavailable(f"fused Adam not loaded: {reason}")
+    if not layers or any(len(layer) != PER_LAYER for layer in layers):
         raise ValueError(f"mlp_epoch: expected {PER_LAYER} arrays per layer (w, m, v, b, mb, vb)")
-    state = [x for layer in layers for x in layer]
-    shapes = [jax.ShapeDtypeStruct(x.shape, x.dtype) for x in state]
-    shapes.append(jax.ShapeDtypeStruct((rows.shape[1],), "float32"))
-    first = 6  # consts, reduction, alpha, X, Y, rows
-    call = jax.ffi.ffi_call(
-        TARGET, tuple(shapes), input_output_aliases={first + i: i for i in range(len(state))}
-    )
-    out = call(consts, reduction, alpha, X, Y, rows, *state)
-    return [tuple(out[i : i + PER_LAYER]) for i in range(0, len(state), PER_LAYER)], out[-1]
+    rows_shape = getattr(rows, "shape", ())
+    if len(rows_shape) != 2:
+        raise ValueError(f"mlp_epoch: expected rows of shape (steps, K), got {rows_shape}")
+    steps, K = rows_shape
+    w_shape = getattr(layers[0][0], "shape", ())
+    n_rows = getattr(X, "shape", (0,))[0]
+    dims, state = [], []
+    for i, layer in enumerate(layers):
+        shape = getattr(layer[0], "shape", ())
+        if len(shape) != 3 or shape[0] != K:
+            raise ValueError(f"mlp_epoch: expected layer {i}'s w of shape (K={K}, n_in, n_out)")
+        _, n_in, n_out = shape
+        dims += [n_in, n_out]
+        for j, (name, x) in enumerate(zip(("w", "m", "v", "b", "mb", "vb"), layer, strict=True)):
+            want = (K, n_in, n_out) if j < 3 else (K, n_out)
+            state.append(_array(f"layer {i}'s {name}", x, "float32", want, writable=True))
+    consts_p = _array("consts", consts, "float32", (5,))
+    alpha_p = _array("alpha", alpha, "float32", (steps,))
+    rows_p = _array("rows", rows, "int32", (steps, K))
+    X_p = _array("X", X, "float32", (n_rows, w_shape[1]))
+    Y_p = _array("Y", Y, "float32", (n_rows, dims[-1]))
+    window, pad = (int(r) for r in reduction)
+    dims_array = np.asarray(dims, dtype=np.int64)  # referenced until the call returns
+    losses = np.zeros(K, dtype="float32")
+    error = ctypes.create_string_buffer(256)
+    epoch = _state["epoch"]
+    failed = epoch(
+        consts_p, window, pad, alpha_p, steps, K, rows_p, X_p, Y_p, n_rows, len(layers),
+        dims_array.ctypes.data, (ctypes.c_void_p * len(state))(*state),
+        losses.ctypes.data, error, len(error),
+    )  # fmt: skip
+    if failed:
+        raise ValueError(error.value.decode())
+    return losses
 
 
 __all__ = [

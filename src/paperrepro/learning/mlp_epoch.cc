@@ -23,8 +23,7 @@
 #include <cstdint>
 #include <vector>
 #include <immintrin.h>
-#include "xla/ffi/api/ffi.h"
-namespace ffi = xla::ffi;
+#include <xmmintrin.h>
 
 namespace {
 
@@ -228,116 +227,87 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
 
 constexpr int64_t kOutPerLayer = 6;  // w, m, v, b, mb, vb
 
+// The error of a call, into the caller's buffer (one line).
+int refuse(char* error, int64_t size, const char* message) {
+  if (error != nullptr && size > 0) {
+    int64_t i = 0;
+    for (; message[i] != '\0' && i + 1 < size; ++i) error[i] = message[i];
+    error[i] = '\0';
+  }
+  return 1;
+}
+
+// The floating-point mode XLA's CPU programs run in, for the kernel's call: denormal results
+// flushed to zero and denormal inputs read as zero, rounding to nearest (Keras' step under
+// XLA gives these bits); the caller's mode back at the end.
+class XlaFloatMode {
+ public:
+  XlaFloatMode() : saved_(_mm_getcsr()) {
+    _mm_setcsr((saved_ & ~(_MM_ROUND_MASK | _MM_FLUSH_ZERO_MASK | kDenormalsZero)) |
+               _MM_ROUND_NEAREST | _MM_FLUSH_ZERO_ON | kDenormalsZero);
+  }
+  ~XlaFloatMode() { _mm_setcsr(saved_); }
+
+ private:
+  static constexpr unsigned kDenormalsZero = 0x0040;  // MXCSR's DAZ bit
+  unsigned saved_;
+};
+
 }  // namespace
 
-// c = {1 - beta_1, 1 - beta_2, epsilon, c, 1/n}; window, pad (the loss's reduction);
-// alpha (steps,) per step; X (n, n_in), Y (n, n_out); rows (steps, K) int32; then per layer
-// w, m, v (K, n_in, n_out), b, mb, vb (K, n_out). Results: per layer w, m, v, b, mb, vb (in
-// place: they alias the inputs), then each member's summed loss (K,).
-static ffi::Error MlpEpochImpl(ffi::Buffer<ffi::F32> consts, ffi::Buffer<ffi::S32> reduction,
-                               ffi::Buffer<ffi::F32> alpha, ffi::Buffer<ffi::F32> X,
-                               ffi::Buffer<ffi::F32> Y, ffi::Buffer<ffi::S32> rows,
-                               ffi::RemainingArgs args, ffi::RemainingRets rets) {
-  const int64_t n_layers = int64_t(args.size()) / kOutPerLayer;
-  if (consts.element_count() != 5 || reduction.element_count() != 2 || n_layers < 1 ||
-      n_layers > 8 || int64_t(args.size()) != n_layers * kOutPerLayer ||
-      int64_t(rets.size()) != n_layers * kOutPerLayer + 1)
-    return ffi::Error::InvalidArgument(
-        "mlp_epoch: expected consts (5,), reduction (2,), 6 buffers and results per layer "
-        "(1 to 8 layers) and the losses");
-  auto rdims = rows.dimensions();
-  if (rdims.size() != 2) return ffi::Error::InvalidArgument("mlp_epoch: rows must be 2-D");
-  const int64_t steps = rdims[0], K = rdims[1];
-  const float* cs = consts.typed_data();
-  const Adam base{0.0f, cs[0], cs[1], cs[2]};
-  const float c = cs[3], inv_n = cs[4];
-  const int64_t window = reduction.typed_data()[0], pad = reduction.typed_data()[1];
-  auto xdims = X.dimensions(), ydims = Y.dimensions();
-  if (xdims.size() != 2 || ydims.size() != 2 || xdims[0] != ydims[0] ||
-      alpha.element_count() != size_t(steps) || window < 1 || pad < 0)
-    return ffi::Error::InvalidArgument(
-        "mlp_epoch: expected X (n, n_in), Y (n, n_out), alpha (steps,), window >= 1, pad >= 0");
-  const int64_t n_rows = xdims[0];
+// One epoch of a stacked MLP, in place (paperrepro.learning.fused_adam.mlp_epoch checks the
+// arrays and calls it). consts = {1 - beta_1, 1 - beta_2, epsilon, c, 1/n}; window, pad: the
+// loss's reduction; alpha (steps,) per step; rows (steps, K) the members' samples of each step
+// in X (n_rows, n_in) and Y (n_rows, n_out); dims (n_layers, 2) each layer's n_in, n_out; state
+// 6 per layer, w, m, v (K, n_in, n_out) and b, mb, vb (K, n_out), updated in place; losses (K,)
+// each member's summed loss. Returns 0, or 1 with a one-line message in error.
+extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t pad,
+                                    const float* alpha, int64_t steps, int64_t K,
+                                    const int32_t* rows, const float* X, const float* Y,
+                                    int64_t n_rows, int64_t n_layers, const int64_t* dims,
+                                    float* const* state, float* losses, char* error,
+                                    int64_t error_size) {
+  if (n_layers < 1 || n_layers > 8 || steps < 0 || K < 1 || window < 1 || pad < 0)
+    return refuse(error, error_size,
+                  "mlp_epoch: expected 1 to 8 layers, steps >= 0, K >= 1, window >= 1, pad >= 0");
   LayerState layers[8];
-  float* out[8][kOutPerLayer];
-  size_t buffer = 0;
   for (int64_t l = 0; l < n_layers; ++l) {
-    int64_t dims[3] = {0, 0, 0};
-    for (int64_t i = 0; i < kOutPerLayer; ++i) {
-      auto arg = args.get<ffi::Buffer<ffi::F32>>(l * kOutPerLayer + i);
-      if (!arg.has_value()) return arg.error();
-      auto ret = rets.get<ffi::Buffer<ffi::F32>>(l * kOutPerLayer + i);
-      if (!ret.has_value()) return ret.error();
-      if (i == 0) {
-        auto w = arg->dimensions();
-        if (w.size() != 3 || w[0] != K)
-          return ffi::Error::InvalidArgument("mlp_epoch: a kernel must be (K, n_in, n_out)");
-        dims[0] = w[0], dims[1] = w[1], dims[2] = w[2];
-      }
-      const size_t want = i < 3 ? size_t(dims[0] * dims[1] * dims[2]) : size_t(K * dims[2]);
-      if (arg->element_count() != want || (*ret)->element_count() != want)
-        return ffi::Error::InvalidArgument(
-            "mlp_epoch: expected w, m, v (K, n_in, n_out) and b, mb, vb (K, n_out)");
-      out[l][i] = (*ret)->typed_data();
-      if (out[l][i] != arg->typed_data())  // not aliased: start from the inputs
-        std::copy(arg->typed_data(), arg->typed_data() + want, out[l][i]);
-    }
-    layers[l].n_in = dims[1];
-    layers[l].n_out = dims[2];
-    if (dims[2] % 8 != 0 || dims[1] % 4 != 0 || (l > 0 && layers[l - 1].n_out != dims[1]))
-      return ffi::Error::InvalidArgument(
-          "mlp_epoch: layers must chain, with multiples of 4 inputs and of 8 outputs");
-    buffer += size_t(dims[1] + 2 * dims[2]);
+    layers[l].n_in = dims[2 * l];
+    layers[l].n_out = dims[2 * l + 1];
+    if (layers[l].n_out < 8 || layers[l].n_out % 8 != 0 || layers[l].n_in < 4 ||
+        layers[l].n_in % 4 != 0 || (l > 0 && layers[l - 1].n_out != layers[l].n_in))
+      return refuse(error, error_size,
+                    "mlp_epoch: layers must chain, with multiples of 4 inputs and of 8 outputs");
   }
-  if (xdims[1] != layers[0].n_in || ydims[1] != layers[n_layers - 1].n_out)
-    return ffi::Error::InvalidArgument("mlp_epoch: X and Y must match the first and last layer");
-  if (layers[n_layers - 1].n_out + 2 * pad != 8 * window)
-    return ffi::Error::InvalidArgument(
-        "mlp_epoch: the loss's windows must be eight: n_out + 2 * pad == 8 * window");
-  auto losses = rets.get<ffi::Buffer<ffi::F32>>(rets.size() - 1);
-  if (!losses.has_value()) return losses.error();
-  if ((*losses)->element_count() != size_t(K))
-    return ffi::Error::InvalidArgument("mlp_epoch: the losses must be (K,)");
-  float* total = (*losses)->typed_data();
-  const int32_t* r = rows.typed_data();
+  const int64_t n_in = layers[0].n_in, n_out = layers[n_layers - 1].n_out;
+  if (n_out + 2 * pad != 8 * window)
+    return refuse(error, error_size,
+                  "mlp_epoch: the loss's windows must be eight: n_out + 2 * pad == 8 * window");
   for (int64_t t = 0; t < steps * K; ++t)
-    if (r[t] < 0 || r[t] >= n_rows)
-      return ffi::Error::InvalidArgument("mlp_epoch: a row index is out of range");
-  std::vector<float> buf(buffer + 2 * layers[n_layers - 1].n_out + 2 * pad + 64);
-  const float* al = alpha.typed_data();
+    if (rows[t] < 0 || rows[t] >= n_rows)
+      return refuse(error, error_size, "mlp_epoch: a row index is out of range");
+  const Adam base{0.0f, consts[0], consts[1], consts[2]};
+  const float c = consts[3], inv_n = consts[4];
+  int64_t per_member = 0;
+  for (int64_t l = 0; l < n_layers; ++l) per_member += layers[l].n_in + 2 * layers[l].n_out;
+  std::vector<float> buf(size_t(per_member + 2 * n_out + 2 * pad + 64));
+  const XlaFloatMode mode;
   for (int64_t k = 0; k < K; ++k) {
     LayerState member[8];
     for (int64_t l = 0; l < n_layers; ++l) {
       const int64_t ni = layers[l].n_in, no = layers[l].n_out;
-      member[l] = {ni,
-                   no,
-                   out[l][0] + k * ni * no,
-                   out[l][1] + k * ni * no,
-                   out[l][2] + k * ni * no,
-                   out[l][3] + k * no,
-                   out[l][4] + k * no,
-                   out[l][5] + k * no};
+      float* const* at = state + kOutPerLayer * l;
+      member[l] = {ni,         no,         at[0] + k * ni * no, at[1] + k * ni * no,
+                   at[2] + k * ni * no, at[3] + k * no, at[4] + k * no, at[5] + k * no};
     }
-    total[k] = 0.0f;
+    losses[k] = 0.0f;
     for (int64_t t = 0; t < steps; ++t) {
       Adam s = base;
-      s.alpha = al[t];
-      const int64_t row = r[t * K + k];
-      member_step(member, n_layers, X.typed_data() + row * layers[0].n_in,
-                  Y.typed_data() + row * layers[n_layers - 1].n_out, s, c, window, pad, inv_n,
-                  total + k, buf.data());
+      s.alpha = alpha[t];
+      const int64_t row = rows[t * K + k];
+      member_step(member, n_layers, X + row * n_in, Y + row * n_out, s, c, window, pad, inv_n,
+                  losses + k, buf.data());
     }
   }
-  return ffi::Error::Success();
+  return 0;
 }
-
-XLA_FFI_DEFINE_HANDLER_SYMBOL(PaperreproMlpEpoch, MlpEpochImpl,
-                              ffi::Ffi::Bind()
-                                  .Arg<ffi::Buffer<ffi::F32>>()
-                                  .Arg<ffi::Buffer<ffi::S32>>()
-                                  .Arg<ffi::Buffer<ffi::F32>>()
-                                  .Arg<ffi::Buffer<ffi::F32>>()
-                                  .Arg<ffi::Buffer<ffi::F32>>()
-                                  .Arg<ffi::Buffer<ffi::S32>>()
-                                  .RemainingArgs()
-                                  .RemainingRets());

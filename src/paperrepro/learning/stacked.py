@@ -512,9 +512,11 @@ class EpochScan:
     the result equals ``fit`` bit for bit (``tests/learning/test_trainer.py``).
 
     With ``fused`` (default: where :mod:`~paperrepro.learning.fused_adam` can be had, for
-    Table 4's models with Keras' plain Adam) the whole epoch runs in that module's compiled
-    call instead, its step sizes computed here as Keras computes them: the same bits
-    (``tests/learning/test_fused_adam.py``), 5.9 against 10.0 us per member-step.
+    Table 4's models with Keras' plain Adam) each epoch runs in one call of that module's
+    compiled kernel instead, on host copies of the weights and Adam's variables, its step
+    sizes computed by :meth:`alphas` as Keras' step computes them: the same bits
+    (``tests/learning/test_fused_adam.py``), 5.9 against 10.0 us per member-step, and no
+    XLA program to trace or compile.
     """
 
     def __init__(self, model: keras.Model, fused: bool | None = None):
@@ -546,10 +548,9 @@ class EpochScan:
             self._layout = _adam_layout(model)
             names = [v.name for v in model.optimizer.variables]
             self._lr = names.index("learning_rate")
-        # Nothing donated: each epoch's state is a new buffer (XLA copies the state into the
-        # kernel's in-place outputs, 0.6 MB an epoch), so that the Keras variables' own values
-        # start the first epoch without a copy of each (20 small programs to compile a job).
-        self._epoch = jax.jit(self._fused_epoch if self.fused else self._scan)
+        # The scan: nothing donated, so that the Keras variables' own values start the first
+        # epoch without a copy of each (20 small programs to compile a job).
+        self._epoch = None if self.fused else jax.jit(self._scan)
 
     @classmethod
     def of(cls, model: keras.Model) -> EpochScan:
@@ -578,38 +579,56 @@ class EpochScan:
         total = total + ops.sum(ops.mean(ops.square(y - y_pred), axis=-1), axis=0)
         return (trainable, optimizer, total), None
 
-    def _fused_epoch(self, trainable, optimizer, X, Y, rows):
-        """The epoch in :func:`fused_adam.mlp_epoch`: Keras' step for every row, each step's
-        Adam step size computed here as Keras computes it (``keras.optimizers.Adam``)."""
-        import jax.numpy as jnp
-
+    def alphas(self, iterations: int, steps: int) -> np.ndarray:
+        """Adam's step size of each of ``steps`` steps after ``iterations``, float32, as
+        ``keras.optimizers.Adam`` computes it under XLA: ``lr * sqrt(1 - beta_2^t) / (1 -
+        beta_1^t)``, t = iterations + 1, ..., in float32. numpy's float32 powers are XLA's but
+        where XLA flushes a denormal power to zero, and there ``1 - power`` is 1 either way
+        (``tests/learning/test_fused_adam.py`` checks every t up to 2 x 10^5, past which both
+        betas' powers are below float32's epsilon, and runs of t beyond)."""
         opt = self.model.optimizer
+        f = np.float32
+        t = (np.int64(iterations) + 1 + np.arange(steps, dtype=np.int64)).astype(f)
+        lr = f(np.asarray(opt.variables[self._lr].value))
+        with np.errstate(under="ignore"):
+            beta_1_power = np.power(f(opt.beta_1), t)
+            beta_2_power = np.power(f(opt.beta_2), t)
+        return (lr * np.sqrt(f(1) - beta_2_power)) / (f(1) - beta_1_power)
+
+    def _fit_fused(self, X, Y, rows, steps_per_epoch, initial_epoch, on_epoch) -> np.ndarray:
+        """:meth:`fit` in :func:`fused_adam.mlp_epoch`, an epoch a call, on host copies of
+        the weights and Adam's variables (written back at the end)."""
+        model, opt = self.model, self.model.optimizer
         step, firsts, seconds = self._layout
-        steps = rows.shape[0]
-        t = ops.cast(
-            optimizer[step] + 1 + jnp.arange(steps, dtype=optimizer[step].dtype), "float32"
-        )
-        beta_1_power = ops.power(ops.cast(opt.beta_1, "float32"), t)
-        beta_2_power = ops.power(ops.cast(opt.beta_2, "float32"), t)
-        alpha = ops.cast(optimizer[self._lr], "float32") * ops.sqrt(1 - beta_2_power)
-        alpha = alpha / (1 - beta_1_power)
+        epochs = len(rows) // steps_per_epoch
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        Y = np.ascontiguousarray(Y, dtype=np.float32)
+        rows = np.ascontiguousarray(rows, dtype=np.int32)
+        trainable = [np.array(v.value) for v in model.trainable_variables]
+        optimizer = [np.array(v.value) for v in opt.variables]
         constants = (1 - opt.beta_1, 1 - opt.beta_2, opt.epsilon, OUTPUT_GRADIENT_SCALE)
-        consts = jnp.stack([*(jnp.float32(c) for c in constants), jnp.float32(1) / OUTPUTS])
-        reduction = jnp.asarray(LOSS_REDUCTION, dtype="int32")
+        consts = np.array([*constants, np.float32(1) / OUTPUTS], dtype=np.float32)
 
         def state(i):  # weight i and its moments
             return trainable[i], optimizer[firsts[i]], optimizer[seconds[i]]
 
         layers = [(*state(2 * i), *state(2 * i + 1)) for i in range(len(self._dense))]
-        layers, total = fused_adam.mlp_epoch(consts, reduction, alpha, X, Y, rows, layers)
-        optimizer = list(optimizer)
-        new = list(trainable)
-        for layer, (w, m, v, b, mb, vb) in enumerate(layers):
-            kernel, bias = 2 * layer, 2 * layer + 1
-            new[kernel], optimizer[firsts[kernel]], optimizer[seconds[kernel]] = w, m, v
-            new[bias], optimizer[firsts[bias]], optimizer[seconds[bias]] = b, mb, vb
-        optimizer[step] = optimizer[step] + steps
-        return new, optimizer, total / ops.cast(steps, "float32")
+        losses, reciprocal = [], np.float32(1) / np.float32(steps_per_epoch)
+        for e in range(epochs):
+            alpha = self.alphas(int(optimizer[step]), steps_per_epoch)
+            steps = rows[e * steps_per_epoch : (e + 1) * steps_per_epoch]
+            total = fused_adam.mlp_epoch(consts, LOSS_REDUCTION, alpha, X, Y, steps, layers)
+            optimizer[step] = optimizer[step] + steps_per_epoch
+            # MemberMSE's result, the float32 sum over the epoch's steps divided by their count,
+            # which XLA computes as a product with the count's reciprocal.
+            losses.append((total * reciprocal).astype(np.float64))
+            if on_epoch is not None:
+                on_epoch(initial_epoch + e + 1, losses[-1])
+        for variable, value in zip(model.trainable_variables, trainable, strict=True):
+            variable.assign(value)
+        for variable, value in zip(opt.variables, optimizer, strict=True):
+            variable.assign(value)
+        return np.stack(losses)
 
     def _scan(self, trainable, optimizer, X, Y, rows):
         import jax
@@ -625,6 +644,8 @@ class EpochScan:
         """As :func:`fit_rows` (its checks done); the (E, K) losses, rad^2."""
         import jax.numpy as jnp
 
+        if self.fused:
+            return self._fit_fused(X, Y, rows, steps_per_epoch, initial_epoch, on_epoch)
         model = self.model
         epochs = len(rows) // steps_per_epoch
         X, Y = jnp.asarray(X, "float32"), jnp.asarray(Y, "float32")
