@@ -297,8 +297,14 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
     for (int64_t l = 0; l < n_layers; ++l) {
       const int64_t ni = layers[l].n_in, no = layers[l].n_out;
       float* const* at = state + kOutPerLayer * l;
-      member[l] = {ni,         no,         at[0] + k * ni * no, at[1] + k * ni * no,
-                   at[2] + k * ni * no, at[3] + k * no, at[4] + k * no, at[5] + k * no};
+      member[l] = {ni,
+                   no,
+                   at[0] + k * ni * no,
+                   at[1] + k * ni * no,
+                   at[2] + k * ni * no,
+                   at[3] + k * no,
+                   at[4] + k * no,
+                   at[5] + k * no};
     }
     losses[k] = 0.0f;
     for (int64_t t = 0; t < steps; ++t) {
