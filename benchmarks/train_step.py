@@ -18,8 +18,8 @@ the workflow's training script calls it: its folds' rows read from a file made o
 ``folds`` rule makes ``models/folds.npz``), Matplotlib refused, and XLA's programs from a
 shared compile cache that a one-epoch job fills first, as a run's earlier jobs fill it for
 the later ones. It reports the member-steps/s of each job's metrics and of its last progress
-line. Their rate counts what compiling is left (loading the cached programs); the
-workflow's jobs pay it too.
+line. Their rate counts each group's start (with the fused kernel nothing is compiled for
+training; the scan of Keras' step loads its cached program); the workflow's jobs pay it too.
 
 From the same measurements it extrapolates the training cost of the paper profile (12
 joints x 4 folds x 240 repeats x 1881 steps x 10000 epochs: the milestones resume, so the
@@ -83,7 +83,7 @@ def random_rows(n: int, members: int, steps: int, epochs: int, seed: int) -> np.
 
 
 def time_stacked(members: int, steps: int, epochs: int, fused: bool | None = None) -> dict:
-    """Seconds per member-step of a stacked model of ``members`` folds (after compiling), with
+    """Seconds per member-step of a stacked model of ``members`` folds (after a first epoch), with
     the trainer's step (``fused=None``), the fused epoch or the scan of Keras' step."""
     from paperrepro.learning import stacked as st
 
@@ -93,7 +93,7 @@ def time_stacked(members: int, steps: int, epochs: int, fused: bool | None = Non
     model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
     scan = st.EpochScan(model, fused=fused)
     start = time.perf_counter()
-    scan.fit(X, Y, rows[:steps], steps)  # compiles
+    scan.fit(X, Y, rows[:steps], steps)  # the first epoch (the scan compiles in it)
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
     losses = scan.fit(X, Y, rows[steps:], steps, initial_epoch=1)

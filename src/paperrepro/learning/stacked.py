@@ -554,7 +554,8 @@ class EpochScan:
 
     @classmethod
     def of(cls, model: keras.Model) -> EpochScan:
-        """The (cached) epoch scan of ``model``: compiled once per epoch length."""
+        """The (cached) epoch scan of ``model`` (the scan of Keras' step compiled once per
+        epoch length)."""
         scan = getattr(model, "_paperrepro_epoch_scan", None)
         if scan is None:
             scan = cls(model)
