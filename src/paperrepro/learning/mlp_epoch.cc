@@ -202,7 +202,7 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
     _mm256_storeu_ps(g + o, _mm256_xor_ps(_mm256_mul_ps(e8, c8), sign));  // -(e * c)
   }
   // The loss: each of the eight windows' sums in order, side by side, then the windows' sums
-  // in order (the handler checks that there are eight).
+  // in order (paperrepro_mlp_epoch checks that there are eight).
   const __m256i at8 = _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
                                          _mm256_set1_epi32(int32_t(window)));
   __m256 acc = zero;
@@ -225,7 +225,7 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
   }
 }
 
-constexpr int64_t kOutPerLayer = 6;  // w, m, v, b, mb, vb
+constexpr int64_t kStatePerLayer = 6;  // w, m, v, b, mb, vb
 
 // The error of a call, into the caller's buffer (one line).
 int refuse(char* error, int64_t size, const char* message) {
@@ -296,7 +296,7 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
     LayerState member[8];
     for (int64_t l = 0; l < n_layers; ++l) {
       const int64_t ni = layers[l].n_in, no = layers[l].n_out;
-      float* const* at = state + kOutPerLayer * l;
+      float* const* at = state + kStatePerLayer * l;
       member[l] = {ni,
                    no,
                    at[0] + k * ni * no,
