@@ -17,6 +17,7 @@ from paperrepro.report.report import (
     build_report,
     comparisons,
     judge,
+    tied_milestones,
     tolerance_statement,
     verdict,
     write_report,
@@ -64,6 +65,42 @@ def test_best_milestone_skips_nan():
     values = np.array([[0.1, 0.12], [np.nan, 0.05], [np.nan, np.nan]])
     assert best_milestone([100, 500, 1000], values) == (500, 0.05)
     assert best_milestone([100], np.full((1, 3), np.nan)) == (None, None)
+
+
+def test_best_milestone_by_another_quantity_with_ties():
+    # The least of `by` decides; the value returned is `values`' mean there.
+    values = np.array([[9.0, 9.2], [8.0, 8.2], [7.0, 7.2]])
+    by = np.array([[3.0, 3.0], [2.0, 2.0], [2.0, 2.0 + 1e-4]])
+    assert best_milestone([100, 500, 1000], values, by=by) == (500, pytest.approx(8.1))
+    # Within the tie the fewest epochs win, whatever the order of the milestones.
+    assert tied_milestones([1000, 500, 100], by[::-1], tie=5e-5) == [500, 1000]
+    assert best_milestone([1000, 500, 100], values[::-1], by=by[::-1], tie=5e-5) == (
+        500,
+        pytest.approx(8.1),
+    )
+    # Outside the tie the least alone.
+    assert tied_milestones([100, 500, 1000], by, tie=1e-5) == [500]
+    assert tied_milestones([100], np.full((1, 2), np.nan)) == []
+
+
+def test_fig8_best_epochs_are_decided_by_the_simulated_time(inputs, summary):
+    # 200 and 5000 epochs walk the same simulated time; 5000's inference took less on the
+    # clock, so its T paced is the least, but the clock does not decide: the fewest epochs do.
+    pm_walks = [
+        [summary("pm", i, epochs=e, sim_time_s=s, compute_s=c) for i in range(3)]
+        for e, s, c in ((50, 40.0, 0.1), (200, 24.0, 0.3), (5000, 24.0, 0.1))
+    ]
+    rows = rows_by_quantity(dataclasses.replace(inputs, pm_walks=pm_walks))
+    best = rows["Fig. 8: best epochs (least mean T paced, its simulated time deciding)"]
+    assert best.ours == 200
+    assert "tied in simulated time: 200, 5000" in best.note
+    assert rows["Fig. 8: mean T paced at the best epochs (s)"].ours == pytest.approx(24.3)
+    # Without the tie the note says nothing of one.
+    pm_walks[2] = [summary("pm", i, epochs=5000, sim_time_s=20.0) for i in range(3)]
+    best = rows_by_quantity(dataclasses.replace(inputs, pm_walks=pm_walks))[
+        "Fig. 8: best epochs (least mean T paced, its simulated time deciding)"
+    ]
+    assert best.ours == 5000 and "tied" not in best.note
 
 
 @pytest.fixture

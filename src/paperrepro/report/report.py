@@ -181,14 +181,36 @@ def comparison_markdown(rows: Sequence[Comparison], tolerance: float) -> str:
     return markdown_table(header, cells)
 
 
-def best_milestone(epochs: Sequence[int], values: np.ndarray) -> tuple[int | None, float | None]:
-    """The milestone with the least mean over trials of ``values (milestones, trials)`` and
-    that mean (NaN skipped); ``(None, None)`` when no milestone has a finite value."""
-    means = finite_stats(values, axis=1)["mean"]
-    if not np.isfinite(means).any():
+# The walks' records hold times to 0.1 ms (WalkSummary): two milestones whose mean simulated
+# times lie within half of that tie.
+TIE_S = 5e-5
+
+
+def best_milestone(
+    epochs: Sequence[int], values: np.ndarray, by: np.ndarray | None = None, tie: float = 0.0
+) -> tuple[int | None, float | None]:
+    """The milestone with the least mean over trials of ``by (milestones, trials)``
+    (``values`` where not given), and the mean of ``values`` there (NaN skipped); of the
+    milestones within ``tie`` of the least (:func:`tied_milestones`), the fewest epochs.
+    ``(None, None)`` when no milestone has a finite value."""
+    tied = tied_milestones(epochs, values if by is None else by, tie)
+    if not tied:
         return None, None
-    best = int(np.argmin(np.where(np.isfinite(means), means, np.inf)))
-    return int(epochs[best]), float(means[best])
+    best = list(epochs).index(tied[0])
+    return tied[0], float(finite_stats(values, axis=1)["mean"][best])
+
+
+def tied_milestones(epochs: Sequence[int], values: np.ndarray, tie: float = 0.0) -> list[int]:
+    """The milestones whose mean over trials of ``values (milestones, trials)`` lies within
+    ``tie`` of the least (NaN skipped), fewest epochs first; empty when none is finite."""
+    means = finite_stats(values, axis=1)["mean"]
+    finite = np.isfinite(means)
+    if not finite.any():
+        return []
+    least = means[finite].min()
+    return sorted(
+        int(e) for e, m, f in zip(epochs, means, finite, strict=True) if f and m - least <= tie
+    )
 
 
 def _float(value: Any) -> float | None:
@@ -268,10 +290,19 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
     d_m = milestone_matrix(inputs.pm_walks, "D_m")
     paced_s = milestone_matrix(inputs.pm_walks, "T_paced_s")
     fig7_epochs, fig7_d_m = best_milestone(epochs, d_m)
-    fig8_epochs, fig8_t_s = best_milestone(epochs, paced_s)
+    # PM's inference is the same network at every milestone, so T paced's differences between
+    # milestones beyond the simulated time are the clock's: the simulated time decides.
+    sim_s = milestone_matrix(inputs.pm_walks, "sim_time_s")
+    fig8_epochs, fig8_t_s = best_milestone(epochs, paced_s, by=sim_s, tie=TIE_S)
+    fig8_tied = tied_milestones(epochs, sim_s, TIE_S)
     milestone_rule: Rule = "exact" if paper.BEST_EPOCHS in epochs else "reference"
     milestone_note = f"our milestones: {', '.join(map(str, epochs))}" + (
         "" if milestone_rule == "exact" else f"; {paper.BEST_EPOCHS} not among them"
+    )
+    fig8_note = milestone_note + (
+        f"; tied in simulated time: {', '.join(map(str, fig8_tied))} (the fewest epochs taken)"
+        if len(fig8_tied) > 1
+        else ""
     )
     rows = [
         Comparison(
@@ -352,10 +383,10 @@ def comparisons(inputs: ReportInputs) -> list[Comparison]:
             f"ours at {fig7_epochs} epochs",
         ),
         Comparison(
-            "Fig. 8: best epochs (least mean T paced)",
+            "Fig. 8: best epochs (least mean T paced, its simulated time deciding)",
             paper.FIG8_BEST_EPOCHS,
             fig8_epochs,
-            milestone_note,
+            fig8_note,
             milestone_rule,
         ),
         Comparison(
