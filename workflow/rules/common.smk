@@ -1,5 +1,6 @@
 # Configuration: composed once at parse time from Snakemake's own --config.
 import ast
+import functools
 import hashlib
 import os
 import sys
@@ -53,6 +54,9 @@ def _module_file(module):
     return None
 
 
+# Cached: a Snakefile's rules hash the same files many times over (a rule per slice of runs),
+# and the files do not change while Snakemake reads the workflow.
+@functools.cache
 def _imported_files(path, package):
     """The package files that importing ``path`` runs: its ``paperrepro`` imports, at any depth
     of the file (module level or inside functions), with every parent package's __init__."""
@@ -78,7 +82,7 @@ def _imported_files(path, package):
             found = _module_file(".".join(parts[:k]))
             if found is not None:
                 files.add(found)
-    return files
+    return frozenset(files)
 
 
 def code_files(script):
@@ -97,6 +101,7 @@ def code_files(script):
     return {rel: path for path, rel in sorted(files.items(), key=lambda item: item[1])}
 
 
+@functools.cache
 def code_hash(script):
     """sha256 of :func:`code_files`, sorted by relative path, each path hashed with its
     contents: it does not depend on where the checkout lives, and changes exactly when code
