@@ -70,7 +70,7 @@ def test_best_milestone_skips_nan():
 def test_best_milestone_by_another_quantity_with_ties():
     # The least of `by` decides; the value returned is `values`' mean there.
     values = np.array([[9.0, 9.2], [8.0, 8.2], [7.0, 7.2]])
-    by = np.array([[3.0, 3.0], [2.0, 2.0], [2.0, 2.0 + 1e-4]])
+    by = np.array([[3.0, 3.0], [2.0, 2.0], [2.0, 2.0 + 6e-5]])  # means 3, 2 and 2.00003
     assert best_milestone([100, 500, 1000], values, by=by) == (500, pytest.approx(8.1))
     # Within the tie the fewest epochs win, whatever the order of the milestones.
     assert tied_milestones([1000, 500, 100], by[::-1], tie=5e-5) == [500, 1000]
