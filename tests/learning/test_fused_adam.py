@@ -50,12 +50,66 @@ def extreme_moments(model, seed: int = 0) -> None:
     st.set_adam_state(model, 5000, momentum, velocity)
 
 
+def silent_units(model, trap: str | None = None) -> None:
+    """Silent rows in every layer, at step 5000 (``mlp_epoch.cc``: a row whose input is zero
+    and whose first moments are zero updates without the divider): layer-2 units 0-9 off for
+    every sample (bias -50), units 10-11 off but where x0 > 0.3 (their rows leave silence and
+    come back), layer-1 units 0-3 off; the first moments of the rows they feed zero (+0 and -0
+    alike), and of input 3 (zero in most samples: see :func:`train`). One such row has a
+    denormal first moment (not silent: its bits are nonzero). A ``trap`` makes a row look
+    silent but for one value, so that Keras' update turns the network to NaN: "v3" a second
+    moment of inf in W3, "v2" one in W2, "w1" a weight of inf in the row of W1 whose input is
+    then always zero (Keras' forward pass makes layer 2 NaN, which masks every gradient below
+    the output away: W1 and W2 stay finite); "y" (in :func:`train`) a NaN target, so that every
+    gradient turns NaN while rows are silent."""
+    w = st.stacked_weights(model)
+    w["b1"][:, :4] = -50.0
+    w["b2"][:, :10] = -50.0
+    w["b2"][:, 10:12] = -0.3
+    w["W2"][:, :, 10:12] = 0.0
+    w["W1"][:, :, 4] = 0.0
+    w["W1"][:, 0, 4] = 1.0  # layer-1 unit 4 = max(x0 + b, 0), then units 10-11 of layer 2
+    w["b1"][:, 4] = 0.0
+    w["W2"][:, 4, 10:12] = 1.0
+    rng = np.random.default_rng(1)
+    momentum, velocity = {}, {}
+    for name, x in w.items():
+        velocity[name] = np.abs(rng.normal(0, 1e-6, x.shape)).astype("float32")
+        momentum[name] = rng.normal(0, 1e-4, x.shape).astype("float32")
+    for name, rows in (("W3", slice(0, 12)), ("W2", slice(0, 4)), ("W1", slice(3, 4))):
+        momentum[name][:, rows, :] = 0.0
+        momentum[name][:, rows, ::3] = -0.0
+    momentum["W3"][:, 1, 5] = 1e-40
+    if trap == "v3":
+        velocity["W3"][:, 2, 7] = np.inf
+    elif trap == "v2":
+        velocity["W2"][:, 1, 9] = np.inf
+    elif trap == "w1":
+        w["W1"][:, 3, 5] = np.inf
+    st.set_stacked_weights(model, w)
+    st.set_adam_state(model, 5000, momentum, velocity)
+
+
 def train(
-    members: int, fused: bool, epochs: int = 3, steps: int = 30, extreme: bool = False
+    members: int,
+    fused: bool,
+    epochs: int = 3,
+    steps: int = 30,
+    extreme: bool = False,
+    silent: bool = False,
+    trap: str | None = None,
 ) -> list[bytes]:
     """Every weight and optimizer variable, then the epochs' losses, as bytes, after
-    ``epochs`` epochs of ``steps`` (from :func:`extreme_moments` with ``extreme``)."""
+    ``epochs`` epochs of ``steps`` (from :func:`extreme_moments` with ``extreme``, from
+    :func:`silent_units` with ``silent``, and its ``trap``)."""
     X, Y = cycles()
+    if silent:
+        X[:, 3] = 0.0
+        X[::13, 3] = 0.2
+    if trap == "w1":
+        X[:, 3] = 0.0
+    if trap == "y":
+        Y[7, 100] = np.nan
     rng = np.random.default_rng(members)
     train_idx = np.stack([np.sort(rng.permutation(len(X))[:steps]) for _ in range(members)])
     orders = np.stack(
@@ -65,10 +119,13 @@ def train(
     model = st.compile_stacked(st.initial_stacked(range(members)), 0.001, steps)
     if extreme:
         extreme_moments(model)
+    if silent:
+        silent_units(model, trap)
     scan = st.EpochScan(model, fused=fused)
     assert scan.fused is fused
     losses = scan.fit(X, Y, rows, steps)
-    assert extreme or np.all(losses[-1] < losses[0])  # it learns
+    assert extreme or silent or np.all(losses[-1] < losses[0])  # it learns
+    assert trap is None or np.isnan(losses[-1]).all()
     return [
         *(np.asarray(v.value).tobytes() for v in model.trainable_variables),
         *(np.asarray(v.value).tobytes() for v in model.optimizer.variables),
@@ -90,6 +147,28 @@ def test_fused_epoch_equals_keras_steps_from_extreme_moments() -> None:
     fused, keras_update = train(3, True, epochs=2, extreme=True), train(3, False, 2, extreme=True)
     for i, (a, b) in enumerate(zip(fused, keras_update, strict=True)):
         assert a == b, f"variable {i} differs"
+
+
+@needs_kernel
+def test_fused_epoch_equals_keras_steps_with_silent_rows() -> None:
+    fused = train(2, True, epochs=2, steps=40, silent=True)
+    keras_update = train(2, False, epochs=2, steps=40, silent=True)
+    for i, (a, b) in enumerate(zip(fused, keras_update, strict=True)):
+        assert a == b, f"variable {i} differs"
+
+
+@needs_kernel
+@pytest.mark.parametrize("trap", ["v3", "v2", "w1", "y"])
+def test_rows_with_an_infinity_are_not_silent(trap: str) -> None:
+    # NaN where Keras' update gives NaN (its sign and payload are XLA's business: the kernel
+    # has never matched those), every other value bit for bit.
+    fused = train(2, True, epochs=2, steps=40, silent=True, trap=trap)
+    keras_update = train(2, False, epochs=2, steps=40, silent=True, trap=trap)
+    for i, (a, b) in enumerate(zip(fused, keras_update, strict=True)):
+        a, b = np.frombuffer(a, "float32"), np.frombuffer(b, "float32")
+        nan = np.isnan(b)
+        assert np.array_equal(np.isnan(a), nan), f"variable {i}: NaN elsewhere"
+        assert a[~nan].tobytes() == b[~nan].tobytes(), f"variable {i} differs"
 
 
 UNITS = ((4, 16), (16, 48), (48, 240))  # Table 4's layers (n_in, n_out)

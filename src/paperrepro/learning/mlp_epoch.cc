@@ -17,7 +17,10 @@
 // XLA recomputes inside the update and contracts into the first moment's subtraction:
 //   m' = fma(fma(-e, c, -m), 1 - beta_1, m),  v' = fma(fma(g, g, -v), 1 - beta_2, v), g = -(e*c)
 // The update is bound by the divider: a correctly rounded square root and division per
-// weight (benchmarks/adam_floor.py, sqrt_div_alone).
+// weight (benchmarks/adam_floor.py, sqrt_div_alone). Rows of a kernel fed by a unit that has
+// been off long enough for their first moments to underflow to zero ("silent rows", below)
+// are the exception: there the division is exactly +0, and the step updates their second
+// moments alone and leaves them out of the next forward pass, with the same bits.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -39,6 +42,8 @@ inline __m256 weight8(__m256 w, __m256 m, __m256 v, const Adam& s) {
 struct LayerState {
   int64_t n_in, n_out;
   float *w, *m, *v, *b, *mb, *vb;  // this member's, updated in place
+  uint8_t* silent;  // per row (input): 1 while the row is silent, else 0
+  uint16_t* idle;   // per row: steps since its input was last nonzero (wrapping)
 };
 
 inline float pairwise8(__m256 acc) {
@@ -47,29 +52,33 @@ inline float pairwise8(__m256 acc) {
   return ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + 0.0f;
 }
 
-// Rows i0 .. i0 + 3 of one member's kernel (n_out a multiple of 8): Adam's update from the
+// Rows idx[0 .. R - 1] of one member's kernel (n_out a multiple of 8): Adam's update from the
 // gradient's factors a (the layer's input) and d (its bias gradient); with delta (not null),
-// first each row's backward product delta[i0 + r] = sum_o w[i0 + r, o] * d[o] from its weights
-// before the update, as XLA's row-major GEMV sums it (its tiles have eight rows; each row's sum
-// is the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
-// backward's FMAs ride in the update's loop, which waits on the divider.
-void rows4_step(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
-                const Adam& s) {
+// first each row's backward product delta[i] = sum_o w[i, o] * d[o] from its weights before
+// the update, as XLA's row-major GEMV sums it (its tiles have eight rows; each row's sum is
+// the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
+// backward's FMAs ride in the update's loop, which waits on the divider. Rows are
+// independent, so any order and grouping gives the same bits.
+template <int R>
+void rows_step(const LayerState& L, const int32_t* idx, const float* a, const float* d,
+               float* delta, const Adam& s) {
   const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
   const int64_t n = L.n_out;
-  __m256 acc[4], ai8[4];
-  for (int r = 0; r < 4; ++r) {
+  __m256 acc[R], ai8[R];
+  int64_t at[R];
+  for (int r = 0; r < R; ++r) {
     acc[r] = _mm256_setzero_ps();
-    ai8[r] = _mm256_set1_ps(a[i0 + r]);
+    ai8[r] = _mm256_set1_ps(a[idx[r]]);
+    at[r] = idx[r] * n;
   }
-  float* w = L.w + i0 * n;
-  float* m = L.m + i0 * n;
-  float* v = L.v + i0 * n;
+  float* w = L.w;
+  float* m = L.m;
+  float* v = L.v;
   for (int64_t o = 0; o < n; o += 8) {
     const __m256 d8 = _mm256_loadu_ps(d + o);
 #pragma GCC unroll 4
-    for (int r = 0; r < 4; ++r) {
-      const int64_t x = r * n + o;
+    for (int r = 0; r < R; ++r) {
+      const int64_t x = at[r] + o;
       const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
                    v0 = _mm256_loadu_ps(v + x);
       if (delta != nullptr) acc[r] = _mm256_fmadd_ps(w0, d8, acc[r]);
@@ -82,7 +91,135 @@ void rows4_step(const LayerState& L, int64_t i0, const float* a, const float* d,
     }
   }
   if (delta != nullptr)
-    for (int r = 0; r < 4; ++r) delta[i0 + r] = pairwise8(acc[r]);
+    for (int r = 0; r < R; ++r) delta[idx[r]] = pairwise8(acc[r]);
+}
+
+// Silent rows. A row i of a kernel whose input a[i] is zero and whose first moments are all
+// zero (a unit of the layer below silent long enough for its moments to underflow), its
+// weights finite and its second moments in [0, FLT_MAX], while the layer's bias gradient d is
+// finite: its gradient a[i] * d[o] is +-0, the new first moment m' = fma(a*d - m, c1, m) is
+// +0, the new second moment is finite and >= 0, and with epsilon > 0 the denominator
+// sqrt(v') + epsilon is finite and positive. The division (m' * alpha) / (sqrt(v') + epsilon)
+// is then +0 and w' = w - +0 = w, bit for bit: the update needs no divider, and only the
+// second moments change. The row's backward product is masked away (a[i] = max(p, 0) + 0 is
+// +0 only where the pre-activation p <= 0), and its forward terms fma(w, +0, z) leave z as it
+// is (z starts at +0 and no FMA turns it into -0). A row's first silent step is computed in
+// full (silent_entry_step) and marks it; while a[i] stays zero its later steps update the
+// second moments alone (silent_step); any other step clears the mark.
+
+// Whether row i can start being silent: its first moments +-0 (bits: a denormal counts as
+// nonzero, though DAZ reads it as 0), its second moments in [0, FLT_MAX], its weights finite.
+bool silent_row(const LayerState& L, int64_t i) {
+  const int64_t n = L.n_out;
+  const float* w = L.w + i * n;
+  const float* m = L.m + i * n;
+  const float* v = L.v + i * n;
+  const __m256i magnitude = _mm256_set1_epi32(0x7fffffff);
+  const __m256 zero = _mm256_setzero_ps(), top = _mm256_set1_ps(3.40282347e38f);
+  const __m256 abs = _mm256_castsi256_ps(magnitude);
+  for (int64_t o = 0; o < n; o += 8) {
+    if (!_mm256_testz_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(m + o)),
+                            magnitude))
+      return false;
+    const __m256 v8 = _mm256_loadu_ps(v + o);
+    const __m256 ok = _mm256_and_ps(
+        _mm256_and_ps(_mm256_cmp_ps(v8, zero, _CMP_GE_OQ), _mm256_cmp_ps(v8, top, _CMP_LE_OQ)),
+        _mm256_cmp_ps(_mm256_and_ps(_mm256_loadu_ps(w + o), abs), top, _CMP_LE_OQ));
+    if (_mm256_movemask_ps(ok) != 0xff) return false;
+  }
+  return true;
+}
+
+// A silent row's first step: every moment and weight as rows_step computes them (the weights
+// come out unchanged), and the mark.
+void silent_entry_step(const LayerState& L, int64_t i, const float* a, const float* d,
+                       const Adam& s) {
+  const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
+  const __m256 alpha = _mm256_set1_ps(s.alpha), ai8 = _mm256_set1_ps(a[i]);
+  const int64_t n = L.n_out;
+  float* w = L.w + i * n;
+  float* m = L.m + i * n;
+  float* v = L.v + i * n;
+  for (int64_t o = 0; o < n; o += 8) {
+    const __m256 d8 = _mm256_loadu_ps(d + o);
+    const __m256 w0 = _mm256_loadu_ps(w + o), m0 = _mm256_loadu_ps(m + o),
+                 v0 = _mm256_loadu_ps(v + o);
+    const __m256 g = _mm256_mul_ps(ai8, d8);
+    const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
+    const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
+    _mm256_storeu_ps(w + o, _mm256_sub_ps(w0, _mm256_mul_ps(mi, alpha)));
+    _mm256_storeu_ps(m + o, mi);
+    _mm256_storeu_ps(v + o, vi);
+  }
+  L.silent[i] = 1;
+}
+
+// A marked row's later steps: the second moments alone (the first stay +0, the weights as
+// they are).
+void silent_step(const LayerState& L, int64_t i, const float* a, const float* d,
+                 const Adam& s) {
+  const __m256 c28 = _mm256_set1_ps(s.c2), ai8 = _mm256_set1_ps(a[i]);
+  const int64_t n = L.n_out;
+  float* v = L.v + i * n;
+  for (int64_t o = 0; o < n; o += 8) {
+    const __m256 g = _mm256_mul_ps(ai8, _mm256_loadu_ps(d + o));
+    const __m256 v0 = _mm256_loadu_ps(v + o);
+    _mm256_storeu_ps(v + o, _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0));
+  }
+}
+
+// Whether all n values of x (a multiple of 8) are finite.
+bool all_finite(const float* x, int64_t n) {
+  const __m256 abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256 top = _mm256_set1_ps(3.40282347e38f);
+  __m256 ok = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  for (int64_t j = 0; j < n; j += 8)
+    ok = _mm256_and_ps(ok, _mm256_cmp_ps(_mm256_and_ps(_mm256_loadu_ps(x + j), abs), top,
+                                         _CMP_LE_OQ));
+  return _mm256_movemask_ps(ok) == 0xff;
+}
+
+// A row is probed (silent_row) at its first idle step of a call (its state may come from
+// anywhere), then once in kProbe steps of a zero input: its first moments underflow only after
+// hundreds of such steps (each scales them by beta_1), and probing a row that is not silent,
+// in every step it is idle, would cost more than silence saves.
+constexpr uint16_t kProbe = 16;
+
+// Every row of one member's kernel, four at a time: silent rows without the divider, the
+// others together (n_in a multiple of 4).
+void kernel_step(const LayerState& L, const float* a, const float* d, float* delta,
+                 const Adam& s) {
+  const bool may_skip = s.eps > 0.0f && all_finite(d, L.n_out);
+  for (int64_t i0 = 0; i0 < L.n_in; i0 += 4) {
+    unsigned candidates = 0;
+    for (int r = 0; r < 4; ++r) {
+      const int64_t i = i0 + r;
+      const bool idle = may_skip && a[i] == 0.0f;
+      L.idle[i] = idle ? uint16_t(L.idle[i] + 1) : uint16_t(0);
+      L.silent[i] = uint8_t(L.silent[i] & idle);
+      candidates |= unsigned(idle && (L.silent[i] || L.idle[i] % kProbe == 0)) << r;
+    }
+    int32_t idx[4];
+    int busy = 0;
+    for (int r = 0; r < 4; ++r) {
+      const int64_t i = i0 + r;
+      if (!(candidates >> r & 1u) || !(L.silent[i] || silent_row(L, i))) {
+        idx[busy++] = int32_t(i);
+      } else {
+        if (L.silent[i])  // delta[i], left as it is, is masked to +0 by the caller
+          silent_step(L, i, a, d, s);
+        else
+          silent_entry_step(L, i, a, d, s);
+      }
+    }
+    switch (busy) {
+      case 4: rows_step<4>(L, idx, a, d, delta, s); break;
+      case 3: rows_step<3>(L, idx, a, d, delta, s); break;
+      case 2: rows_step<2>(L, idx, a, d, delta, s); break;
+      case 1: rows_step<1>(L, idx, a, d, delta, s); break;
+      default: break;
+    }
+  }
 }
 
 // One member's bias (n values, a multiple of 8) in place, from its gradient d, or, for the
@@ -134,6 +271,7 @@ void forward_block(const LayerState& L, const float* a, int64_t o0, float* z) {
   for (int c = 0; c < NC; ++c) acc[c] = _mm256_setzero_ps();
   const float* row = L.w + o0;
   for (int64_t i = 0; i < L.n_in; ++i, row += L.n_out) {
+    if (L.silent[i] && a[i] == 0.0f) continue;  // its terms leave z as it is (silent rows)
     const __m256 ai = _mm256_set1_ps(a[i]);
 #pragma GCC unroll 8
     for (int c = 0; c < NC; ++c) acc[c] = _mm256_fmadd_ps(_mm256_loadu_ps(row + 8 * c), ai, acc[c]);
@@ -215,7 +353,7 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
   for (int64_t l = n_layers - 1; l >= 0; --l) {
     const LayerState& L = layers[l];
     float* below = l > 0 ? d[l - 1] : nullptr;  // delta of the layer below, then its gradient
-    for (int64_t i = 0; i < L.n_in; i += 4) rows4_step(L, i, a[l], d[l], below, s);
+    kernel_step(L, a[l], d[l], below, s);
     bias_step(L.n_out, d[l], l == n_layers - 1 ? e : nullptr, c, L.b, L.mb, L.vb, s);
     if (below != nullptr)
       for (int64_t i = 0; i < L.n_in; i += 8) {
@@ -291,8 +429,16 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
   int64_t per_member = 0;
   for (int64_t l = 0; l < n_layers; ++l) per_member += layers[l].n_in + 2 * layers[l].n_out;
   std::vector<float> buf(size_t(per_member + 2 * n_out + 2 * pad + 64));
+  int64_t rows_total = 0;
+  for (int64_t l = 0; l < n_layers; ++l) rows_total += layers[l].n_in;
+  std::vector<uint8_t> silent(static_cast<size_t>(rows_total));
+  std::vector<uint16_t> idle(static_cast<size_t>(rows_total));
   const XlaFloatMode mode;
   for (int64_t k = 0; k < K; ++k) {
+    std::fill(silent.begin(), silent.end(), uint8_t(0));
+    std::fill(idle.begin(), idle.end(), uint16_t(kProbe - 1));  // probe at its first idle step
+    uint8_t* marks = silent.data();
+    uint16_t* counts = idle.data();
     LayerState member[8];
     for (int64_t l = 0; l < n_layers; ++l) {
       const int64_t ni = layers[l].n_in, no = layers[l].n_out;
@@ -304,7 +450,11 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
                    at[2] + k * ni * no,
                    at[3] + k * no,
                    at[4] + k * no,
-                   at[5] + k * no};
+                   at[5] + k * no,
+                   marks,
+                   counts};
+      marks += ni;
+      counts += ni;
     }
     losses[k] = 0.0f;
     for (int64_t t = 0; t < steps; ++t) {
