@@ -52,46 +52,56 @@ inline float pairwise8(__m256 acc) {
   return ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + 0.0f;
 }
 
-// Rows idx[0 .. R - 1] of one member's kernel (n_out a multiple of 8): Adam's update from the
-// gradient's factors a (the layer's input) and d (its bias gradient); with delta (not null),
-// first each row's backward product delta[i] = sum_o w[i, o] * d[o] from its weights before
-// the update, as XLA's row-major GEMV sums it (its tiles have eight rows; each row's sum is
-// the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
+// Rows i0 .. i0 + R - 1 of one member's kernel (n_out a multiple of 8): Adam's update from
+// the gradient's factors a (the layer's input) and d (its bias gradient); with delta (not
+// null), first each row's backward product delta[i] = sum_o w[i, o] * d[o] from its weights
+// before the update, as XLA's row-major GEMV sums it (its tiles have eight rows; each row's
+// sum is the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
 // backward's FMAs ride in the update's loop, which waits on the divider. Rows are
-// independent, so any order and grouping gives the same bits.
-template <int R>
-void rows_step(const LayerState& L, const int32_t* idx, const float* a, const float* d,
-               float* delta, const Adam& s) {
+// independent, so any grouping gives the same bits.
+template <int R, bool kBackward>
+void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
+                const Adam s) {
+  // Adam's constants by value, in registers: the loop's stores cannot alias them.
   const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
+  const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
   const int64_t n = L.n_out;
   __m256 acc[R], ai8[R];
-  int64_t at[R];
   for (int r = 0; r < R; ++r) {
     acc[r] = _mm256_setzero_ps();
-    ai8[r] = _mm256_set1_ps(a[idx[r]]);
-    at[r] = idx[r] * n;
+    ai8[r] = _mm256_set1_ps(a[i0 + r]);
   }
-  float* w = L.w;
-  float* m = L.m;
-  float* v = L.v;
+  float* w = L.w + i0 * n;
+  float* m = L.m + i0 * n;
+  float* v = L.v + i0 * n;
   for (int64_t o = 0; o < n; o += 8) {
     const __m256 d8 = _mm256_loadu_ps(d + o);
 #pragma GCC unroll 4
     for (int r = 0; r < R; ++r) {
-      const int64_t x = at[r] + o;
+      const int64_t x = r * n + o;
       const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
                    v0 = _mm256_loadu_ps(v + x);
-      if (delta != nullptr) acc[r] = _mm256_fmadd_ps(w0, d8, acc[r]);
+      if (kBackward) acc[r] = _mm256_fmadd_ps(w0, d8, acc[r]);
       const __m256 g = _mm256_mul_ps(ai8[r], d8);
       const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8[r], d8, m0), c18, m0);
       const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
-      _mm256_storeu_ps(w + x, weight8(w0, mi, vi, s));
+      _mm256_storeu_ps(w + x, _mm256_sub_ps(w0, _mm256_div_ps(_mm256_mul_ps(mi, alpha8),
+                                                              _mm256_add_ps(_mm256_sqrt_ps(vi), eps8))));
       _mm256_storeu_ps(m + x, mi);
       _mm256_storeu_ps(v + x, vi);
     }
   }
+  if (kBackward)
+    for (int r = 0; r < R; ++r) delta[i0 + r] = pairwise8(acc[r]);
+}
+
+template <int R>
+void rows_step(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
+               const Adam& s) {
   if (delta != nullptr)
-    for (int r = 0; r < R; ++r) delta[idx[r]] = pairwise8(acc[r]);
+    rows_step_<R, true>(L, i0, a, d, delta, s);
+  else
+    rows_step_<R, false>(L, i0, a, d, delta, s);
 }
 
 // Silent rows. A row i of a kernel whose input a[i] is zero and whose first moments are all
@@ -186,38 +196,44 @@ bool all_finite(const float* x, int64_t n) {
 constexpr uint16_t kProbe = 16;
 
 // Every row of one member's kernel, four at a time: silent rows without the divider, the
-// others together (n_in a multiple of 4).
+// others together, each run of them in one loop (n_in a multiple of 4).
 void kernel_step(const LayerState& L, const float* a, const float* d, float* delta,
                  const Adam& s) {
   const bool may_skip = s.eps > 0.0f && all_finite(d, L.n_out);
   for (int64_t i0 = 0; i0 < L.n_in; i0 += 4) {
     unsigned candidates = 0;
-    for (int r = 0; r < 4; ++r) {
+    for (int r = 0; r < 4; ++r) {  // without branches: a[i] == 0 is the data's coin
       const int64_t i = i0 + r;
-      const bool idle = may_skip && a[i] == 0.0f;
-      L.idle[i] = idle ? uint16_t(L.idle[i] + 1) : uint16_t(0);
+      const unsigned idle = unsigned(may_skip) & unsigned(a[i] == 0.0f);
+      L.idle[i] = uint16_t((L.idle[i] + 1u) * idle);
       L.silent[i] = uint8_t(L.silent[i] & idle);
-      candidates |= unsigned(idle && (L.silent[i] || L.idle[i] % kProbe == 0)) << r;
+      candidates |= (idle & (unsigned(L.silent[i]) | unsigned(L.idle[i] % kProbe == 0))) << r;
     }
-    int32_t idx[4];
-    int busy = 0;
+    if (candidates == 0) {
+      rows_step<4>(L, i0, a, d, delta, s);
+      continue;
+    }
+    bool busy[4];
     for (int r = 0; r < 4; ++r) {
       const int64_t i = i0 + r;
-      if (!(candidates >> r & 1u) || !(L.silent[i] || silent_row(L, i))) {
-        idx[busy++] = int32_t(i);
-      } else {
-        if (L.silent[i])  // delta[i], left as it is, is masked to +0 by the caller
-          silent_step(L, i, a, d, s);
-        else
-          silent_entry_step(L, i, a, d, s);
-      }
+      busy[r] = !(candidates >> r & 1u) || !(L.silent[i] || silent_row(L, i));
+      if (busy[r]) continue;
+      if (L.silent[i])  // delta[i], left as it is, is masked to +0 by the caller
+        silent_step(L, i, a, d, s);
+      else
+        silent_entry_step(L, i, a, d, s);
     }
-    switch (busy) {
-      case 4: rows_step<4>(L, idx, a, d, delta, s); break;
-      case 3: rows_step<3>(L, idx, a, d, delta, s); break;
-      case 2: rows_step<2>(L, idx, a, d, delta, s); break;
-      case 1: rows_step<1>(L, idx, a, d, delta, s); break;
-      default: break;
+    for (int r = 0; r < 4;) {  // each run of busy rows together
+      int len = 0;
+      while (r + len < 4 && busy[r + len]) ++len;
+      switch (len) {
+        case 4: rows_step<4>(L, i0 + r, a, d, delta, s); break;
+        case 3: rows_step<3>(L, i0 + r, a, d, delta, s); break;
+        case 2: rows_step<2>(L, i0 + r, a, d, delta, s); break;
+        case 1: rows_step<1>(L, i0 + r, a, d, delta, s); break;
+        default: break;
+      }
+      r += len + 1;
     }
   }
 }
@@ -262,16 +278,18 @@ void bias_step(int64_t n, const float* d, const float* e, float c, float* w, flo
 // Members are independent, so each runs its whole epoch in turn (its weights and moments
 // stay in the core's cache).
 
-// z[o0 + 8c + j] = sum_i w[i, o0 + 8c + j] * a[i], c < NC: sequential FMAs in i, NC chains
-// of eight outputs side by side (one chain alone would wait on each FMA's latency).
+// z[o0 + 8c + j] = sum_i w[i, o0 + 8c + j] * a[i] over the n rows i in `used` (ascending),
+// c < NC: sequential FMAs in i, NC chains of eight outputs side by side (one chain alone
+// would wait on each FMA's latency).
 template <int NC>
-void forward_block(const LayerState& L, const float* a, int64_t o0, float* z) {
+void forward_block(const LayerState& L, const float* a, const int32_t* used, int64_t n,
+                   int64_t o0, float* z) {
   __m256 acc[NC];
 #pragma GCC unroll 8
   for (int c = 0; c < NC; ++c) acc[c] = _mm256_setzero_ps();
-  const float* row = L.w + o0;
-  for (int64_t i = 0; i < L.n_in; ++i, row += L.n_out) {
-    if (L.silent[i] && a[i] == 0.0f) continue;  // its terms leave z as it is (silent rows)
+  for (int64_t k = 0; k < n; ++k) {
+    const int64_t i = used[k];
+    const float* row = L.w + i * L.n_out + o0;
     const __m256 ai = _mm256_set1_ps(a[i]);
 #pragma GCC unroll 8
     for (int c = 0; c < NC; ++c) acc[c] = _mm256_fmadd_ps(_mm256_loadu_ps(row + 8 * c), ai, acc[c]);
@@ -280,18 +298,24 @@ void forward_block(const LayerState& L, const float* a, int64_t o0, float* z) {
   for (int c = 0; c < NC; ++c) _mm256_storeu_ps(z + o0 + 8 * c, acc[c]);
 }
 
-// z = w^T a for a layer of n_out = 8 * chunks outputs.
-void forward(const LayerState& L, const float* a, float* z) {
+// z = w^T a for a layer of n_out = 8 * chunks outputs, without the silent rows whose input is
+// zero (their terms leave z as it is); used: n_in ints of scratch.
+void forward(const LayerState& L, const float* a, float* z, int32_t* used) {
+  int64_t n = 0;
+  for (int64_t i = 0; i < L.n_in; ++i) {
+    used[n] = int32_t(i);
+    n += !(L.silent[i] && a[i] == 0.0f);
+  }
   int64_t o = 0;
-  for (; o + 64 <= L.n_out; o += 64) forward_block<8>(L, a, o, z);
+  for (; o + 64 <= L.n_out; o += 64) forward_block<8>(L, a, used, n, o, z);
   switch ((L.n_out - o) / 8) {
-    case 7: forward_block<7>(L, a, o, z); break;
-    case 6: forward_block<6>(L, a, o, z); break;
-    case 5: forward_block<5>(L, a, o, z); break;
-    case 4: forward_block<4>(L, a, o, z); break;
-    case 3: forward_block<3>(L, a, o, z); break;
-    case 2: forward_block<2>(L, a, o, z); break;
-    case 1: forward_block<1>(L, a, o, z); break;
+    case 7: forward_block<7>(L, a, used, n, o, z); break;
+    case 6: forward_block<6>(L, a, used, n, o, z); break;
+    case 5: forward_block<5>(L, a, used, n, o, z); break;
+    case 4: forward_block<4>(L, a, used, n, o, z); break;
+    case 3: forward_block<3>(L, a, used, n, o, z); break;
+    case 2: forward_block<2>(L, a, used, n, o, z); break;
+    case 1: forward_block<1>(L, a, used, n, o, z); break;
     default: break;
   }
 }
@@ -299,7 +323,7 @@ void forward(const LayerState& L, const float* a, float* z) {
 // One step of one member: rows x (n_in of the first layer), y (n_out of the last).
 void member_step(LayerState* layers, int64_t n_layers, const float* x, const float* y,
                  const Adam& s, float c, int64_t window, int64_t pad, float inv_n,
-                 float* total, float* buf) {
+                 float* total, float* buf, int32_t* used) {
   // buf holds, per layer, its input a (n_in) then pre-activation p (n_out) and gradient d.
   float* a[8];
   float* p[8];
@@ -319,7 +343,7 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
   for (int64_t i = 0; i < layers[0].n_in; ++i) a[0][i] = x[i];
   for (int64_t l = 0; l < n_layers; ++l) {  // every n_out is a multiple of 8
     const LayerState& L = layers[l];
-    forward(L, a[l], p[l]);
+    forward(L, a[l], p[l], used);
     for (int64_t o = 0; o < L.n_out; o += 8) {
       const __m256 z = _mm256_add_ps(_mm256_loadu_ps(p[l] + o), _mm256_loadu_ps(L.b + o));
       _mm256_storeu_ps(p[l] + o, z);
@@ -433,6 +457,7 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
   for (int64_t l = 0; l < n_layers; ++l) rows_total += layers[l].n_in;
   std::vector<uint8_t> silent(static_cast<size_t>(rows_total));
   std::vector<uint16_t> idle(static_cast<size_t>(rows_total));
+  std::vector<int32_t> used(static_cast<size_t>(rows_total));  // any layer's n_in fits
   const XlaFloatMode mode;
   for (int64_t k = 0; k < K; ++k) {
     std::fill(silent.begin(), silent.end(), uint8_t(0));
@@ -462,7 +487,7 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
       s.alpha = alpha[t];
       const int64_t row = rows[t * K + k];
       member_step(member, n_layers, X + row * n_in, Y + row * n_out, s, c, window, pad, inv_n,
-                  losses + k, buf.data());
+                  losses + k, buf.data(), used.data());
     }
   }
   return 0;
