@@ -29,7 +29,10 @@ Last stdout line: JSON with ``us_per_member_step`` (at the trainer's group size,
 alone), ``baseline_us_per_step``, ``ratio``, the per-K figures, the two jobs' figures
 (``jobs_us_per_member_step``: the slower job's; ``jobs_member_steps_per_second``: the slower
 job's, from its metrics; ``jobs_logged_member_steps_per_second``: from its last progress
-line) and the extrapolations.
+line; ``jobs_silent_rows``: each job's fraction of silent kernel rows at its end, see
+:func:`silent_rows`) and the extrapolations. The jobs train from a fresh start on synthetic
+data, whose units fall silent faster than the dataset's: their rate is this data's, and the
+workflow's own logs give the dataset's.
 """
 
 from __future__ import annotations
@@ -141,6 +144,15 @@ def run_baseline(steps: int, threads: int) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+def silent_rows(state) -> float:
+    """The fraction of the kernels' rows (all members and layers of a saved ``state.npz``)
+    whose first moments are all zero: the rows that ``mlp_epoch.cc`` updates without the
+    divider while their input is zero (units switched off long enough). The fused kernel's
+    cost per member-step falls as they grow, so a job's rate depends on its data."""
+    rows = [np.all(state[name] == 0, axis=-1) for name in state.files if name.startswith("m_W")]
+    return round(sum(int(r.sum()) for r in rows) / sum(r.size for r in rows), 3)
+
+
 def job_child(joint: int, epochs: int, threads: int, out: str, tmp: str) -> None:
     """In this process: one workflow training job, ``train_folds`` of joint ``joint``'s
     folds, with the folds file and compile cache in ``tmp``."""
@@ -191,6 +203,8 @@ def job_child(joint: int, epochs: int, threads: int, out: str, tmp: str) -> None
         )
     cpu = time.process_time() - cpu
     rates = [float(m.group(1).replace(",", "")) for line in lines if (m := RATE.search(line))]
+    with np.load(Path(out) / chunk_name(folds) / "state.npz") as state:
+        silent = silent_rows(state)
     print(
         json.dumps(
             {
@@ -205,6 +219,7 @@ def job_child(joint: int, epochs: int, threads: int, out: str, tmp: str) -> None
                 "cpu_us_per_member_step": cpu
                 / (epochs * metrics["train_samples"] * N_SPLITS)
                 * 1e6,
+                "silent_rows": silent,
             }
         )
     )
@@ -340,7 +355,8 @@ def main() -> None:
             f"{job['member_steps_per_second']:,.0f} member-steps/s "
             f"(last progress line {job['logged_member_steps_per_second']:,.0f}), "
             f"train {job['train_seconds']:.1f} s of {job['wall_seconds']:.1f} s; "
-            f"CPU {job['cpu_us_per_member_step']:.2f} us/member-step"
+            f"CPU {job['cpu_us_per_member_step']:.2f} us/member-step; "
+            f"silent rows at the end {job['silent_rows']:.1%}"
         )
     baseline = run_baseline(args.steps, args.threads)
     ours = by_k[DEFAULT_MAX_MEMBERS]["us_per_member_step"]
@@ -398,6 +414,7 @@ def main() -> None:
         "jobs_logged_member_steps_per_second": min(
             (round(j["logged_member_steps_per_second"]) for j in jobs), default=None
         ),
+        "jobs_silent_rows": [j["silent_rows"] for j in jobs],
         "goal_us_per_member_step": 8.0,
         "goal_ratio": 200.0,
         "goal_jobs_member_steps_per_second": 125000,

@@ -14,6 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 import adam_floor  # noqa: E402
+import train_step  # noqa: E402
 
 
 def _benchmark(script: str, *args: str, timeout: int):
@@ -94,8 +95,25 @@ def test_train_step_times_two_workflow_jobs() -> None:
         assert result["keras_update_us_per_member_step"] is None
     assert result["jobs_member_steps_per_second"] > 0
     assert result["jobs_logged_member_steps_per_second"] > 0
+    assert len(result["jobs_silent_rows"]) == 2
+    assert all(0 <= f <= 1 for f in result["jobs_silent_rows"])
     ratio = result["baseline_us_per_step"] / result["us_per_member_step"]
     assert abs(result["ratio"] - ratio) < 1e-3 * ratio + 0.05
     # The paper profile at paperrepro cost's 12 x 960 x 1881 x 10000 member-steps, one thread.
     hours = 12 * 960 * 1881 * 10000 * result["us_per_member_step"] / 3.6e9
     assert abs(result["paper_cpu_hours"] - hours) < 1e-3 * hours
+
+
+def test_silent_rows_counts_rows_of_zero_first_moments() -> None:
+    # Two members' kernels of 2 x 8 and 3 x 8 (10 rows): a row counts only where all its
+    # first moments are zero (-0 too), not where one is; the biases' moments do not count.
+    m1, m2 = np.ones((2, 2, 8), "float32"), np.ones((2, 3, 8), "float32")
+    m1[0, 1] = 0.0
+    m2[1, :2] = -0.0
+    m2[0, 0, :7] = 0.0  # one nonzero left
+    state = {"m_W1": m1, "m_W2": m2, "m_b1": np.zeros((2, 8), "float32")}
+
+    class Saved(dict):
+        files = property(lambda self: list(self))
+
+    assert train_step.silent_rows(Saved(state)) == 0.3

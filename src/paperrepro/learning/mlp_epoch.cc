@@ -66,11 +66,9 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
   const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
   const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
   const int64_t n = L.n_out;
-  __m256 acc[R], ai8[R];
-  for (int r = 0; r < R; ++r) {
-    acc[r] = _mm256_setzero_ps();
-    ai8[r] = _mm256_set1_ps(a[i0 + r]);
-  }
+  __m256 acc[R];
+  for (int r = 0; r < R; ++r) acc[r] = _mm256_setzero_ps();
+  const float* ai = a + i0;  // broadcast from memory in the loop: registers for the sums
   float* w = L.w + i0 * n;
   float* m = L.m + i0 * n;
   float* v = L.v + i0 * n;
@@ -82,8 +80,9 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
       const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
                    v0 = _mm256_loadu_ps(v + x);
       if (kBackward) acc[r] = _mm256_fmadd_ps(w0, d8, acc[r]);
-      const __m256 g = _mm256_mul_ps(ai8[r], d8);
-      const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8[r], d8, m0), c18, m0);
+      const __m256 ai8 = _mm256_broadcast_ss(ai + r);
+      const __m256 g = _mm256_mul_ps(ai8, d8);
+      const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
       const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
       _mm256_storeu_ps(w + x, _mm256_sub_ps(w0, _mm256_div_ps(_mm256_mul_ps(mi, alpha8),
                                                               _mm256_add_ps(_mm256_sqrt_ps(vi), eps8))));
