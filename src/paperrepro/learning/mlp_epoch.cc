@@ -34,9 +34,11 @@ struct Adam {
   float alpha, c1, c2, eps;  // alpha, 1 - beta_1, 1 - beta_2, epsilon
 };
 
-inline __m256 weight8(__m256 w, __m256 m, __m256 v, const Adam& s) {
-  return _mm256_sub_ps(w, _mm256_div_ps(_mm256_mul_ps(m, _mm256_set1_ps(s.alpha)),
-                                        _mm256_add_ps(_mm256_sqrt_ps(v), _mm256_set1_ps(s.eps))));
+// Keras' weight update, w - (m * alpha) / (sqrt(v) + epsilon), from alpha and epsilon in
+// registers.
+inline __m256 weight8(__m256 w, __m256 m, __m256 v, __m256 alpha8, __m256 eps8) {
+  return _mm256_sub_ps(w, _mm256_div_ps(_mm256_mul_ps(m, alpha8),
+                                        _mm256_add_ps(_mm256_sqrt_ps(v), eps8)));
 }
 
 struct LayerState {
@@ -84,8 +86,7 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
       const __m256 g = _mm256_mul_ps(ai8, d8);
       const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
       const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
-      _mm256_storeu_ps(w + x, _mm256_sub_ps(w0, _mm256_div_ps(_mm256_mul_ps(mi, alpha8),
-                                                              _mm256_add_ps(_mm256_sqrt_ps(vi), eps8))));
+      _mm256_storeu_ps(w + x, weight8(w0, mi, vi, alpha8, eps8));
       _mm256_storeu_ps(m + x, mi);
       _mm256_storeu_ps(v + x, vi);
     }
@@ -242,6 +243,7 @@ void kernel_step(const LayerState& L, const float* a, const float* d, float* del
 void bias_step(int64_t n, const float* d, const float* e, float c, float* w, float* m, float* v,
                const Adam& s) {
   const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2), c8 = _mm256_set1_ps(c);
+  const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
   const __m256 sign = _mm256_set1_ps(-0.0f);
   for (int64_t j = 0; j < n; j += 8) {
     const __m256 m0 = _mm256_loadu_ps(m + j), v0 = _mm256_loadu_ps(v + j);
@@ -256,7 +258,7 @@ void bias_step(int64_t n, const float* d, const float* e, float c, float* w, flo
     }
     const __m256 mi = _mm256_fmadd_ps(dm, c18, m0);
     const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
-    _mm256_storeu_ps(w + j, weight8(_mm256_loadu_ps(w + j), mi, vi, s));
+    _mm256_storeu_ps(w + j, weight8(_mm256_loadu_ps(w + j), mi, vi, alpha8, eps8));
     _mm256_storeu_ps(m + j, mi);
     _mm256_storeu_ps(v + j, vi);
   }
