@@ -59,8 +59,8 @@ def silent_units(model, trap: str | None = None) -> None:
     denormal first moment (not silent: its bits are nonzero). A ``trap`` makes a row look
     silent but for one value, so that Keras' update turns the network to NaN: "v3" a second
     moment of inf in W3, "v2" one in W2, "w1" a weight of inf in the row of W1 whose input is
-    then always zero (Keras' forward pass makes layer 2 NaN, which masks every gradient below
-    the output away: W1 and W2 stay finite); "y" (in :func:`train`) a NaN target, so that every
+    then always zero (Keras' forward pass turns its unit and everything after it NaN, while
+    the ReLUs' masks keep W1 finite); "y" (in :func:`train`) a NaN target, so that every
     gradient turns NaN while rows are silent."""
     w = st.stacked_weights(model)
     w["b1"][:, :4] = -50.0
@@ -159,7 +159,7 @@ def test_fused_epoch_equals_keras_steps_with_silent_rows() -> None:
 
 @needs_kernel
 @pytest.mark.parametrize("trap", ["v3", "v2", "w1", "y"])
-def test_rows_with_an_infinity_are_not_silent(trap: str) -> None:
+def test_rows_silent_but_for_one_value_give_nan_where_keras_does(trap: str) -> None:
     # NaN where Keras' update gives NaN (its sign and payload are XLA's business: the kernel
     # has never matched those), every other value bit for bit.
     fused = train(2, True, epochs=2, steps=40, silent=True, trap=trap)
