@@ -273,6 +273,10 @@ def test_kernel_refuses_mismatched_shapes(one_step) -> None:
     )
     with pytest.raises(ValueError, match="layers must chain"):
         epoch([layers[0], twelve, layers[2]], X, Y, rows, [1e-3])
+    # Eight windows of 30 values cover 240 outputs, but the kernel sums eight values at a time.
+    with pytest.raises(ValueError, match="windows must be eight of a multiple of 8 values"):
+        fused_adam.mlp_epoch(CONSTS, (30, 0), np.ones(1, "float32"), X, Y,
+                             rows.astype("int32"), layers)  # fmt: skip
     with pytest.raises(ValueError, match=r"expected alpha .* of shape \(1,\)"):
         epoch(layers, X, Y, rows, [1e-3, 1e-3])
     with pytest.raises(ValueError, match="expected X a C-contiguous numpy float32"):

@@ -49,9 +49,34 @@ struct LayerState {
 };
 
 inline float pairwise8(__m256 acc) {
-  alignas(32) float l[8];
-  _mm256_store_ps(l, acc);
-  return ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + 0.0f;
+  // ((l0 + l1) + (l2 + l3)) + ((l4 + l5) + (l6 + l7)) + 0, in registers.
+  const __m256 t = _mm256_add_ps(acc, _mm256_permute_ps(acc, 0xb1));  // lanes 2k: l2k + l2k+1
+  const __m256 u = _mm256_add_ps(t, _mm256_permute_ps(t, 0x4e));      // lanes 4k: the quads
+  const __m128 s = _mm_add_ss(_mm256_castps256_ps128(u), _mm256_extractf128_ps(u, 1));
+  return _mm_cvtss_f32(s) + 0.0f;
+}
+
+// A kernel's new moments from its gradient's factors, as XLA computes them (see the top).
+inline void moments8(__m256 ai8, __m256 d8, __m256 m0, __m256 v0, __m256 c18, __m256 c28,
+                     __m256& mi, __m256& vi) {
+  const __m256 g = _mm256_mul_ps(ai8, d8);
+  mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
+  vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
+}
+
+// One row's eight weights at offset x of w, m and v: Adam's update, and with kBackward the
+// backward product's FMA into acc (from the weights before the update).
+template <bool kBackward>
+inline void row_chunk(float* w, float* m, float* v, int64_t x, const float* ai, __m256 d8,
+                      __m256& acc, __m256 c18, __m256 c28, __m256 alpha8, __m256 eps8) {
+  const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
+               v0 = _mm256_loadu_ps(v + x);
+  if (kBackward) acc = _mm256_fmadd_ps(w0, d8, acc);
+  __m256 mi, vi;
+  moments8(_mm256_broadcast_ss(ai), d8, m0, v0, c18, c28, mi, vi);
+  _mm256_storeu_ps(w + x, weight8(w0, mi, vi, alpha8, eps8));
+  _mm256_storeu_ps(m + x, mi);
+  _mm256_storeu_ps(v + x, vi);
 }
 
 // Rows i0 .. i0 + R - 1 of one member's kernel (n_out a multiple of 8): Adam's update from
@@ -61,47 +86,53 @@ inline float pairwise8(__m256 acc) {
 // sum is the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
 // backward's FMAs ride in the update's loop, which waits on the divider. Rows are
 // independent, so any grouping gives the same bits.
-template <int R, bool kBackward>
+template <int R, bool kBackward, int N>
 void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
                 const Adam s) {
   // Adam's constants by value, in registers: the loop's stores cannot alias them.
   const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
   const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
-  const int64_t n = L.n_out;
-  __m256 acc[R];
-  for (int r = 0; r < R; ++r) acc[r] = _mm256_setzero_ps();
+  const int64_t n = N > 0 ? N : L.n_out;
+  // One named sum per row: an array of them is kept in memory, a store per step and row.
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
   const float* ai = a + i0;  // broadcast from memory in the loop: registers for the sums
   float* w = L.w + i0 * n;
   float* m = L.m + i0 * n;
   float* v = L.v + i0 * n;
   for (int64_t o = 0; o < n; o += 8) {
     const __m256 d8 = _mm256_loadu_ps(d + o);
-#pragma GCC unroll 4
-    for (int r = 0; r < R; ++r) {
-      const int64_t x = r * n + o;
-      const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
-                   v0 = _mm256_loadu_ps(v + x);
-      if (kBackward) acc[r] = _mm256_fmadd_ps(w0, d8, acc[r]);
-      const __m256 ai8 = _mm256_broadcast_ss(ai + r);
-      const __m256 g = _mm256_mul_ps(ai8, d8);
-      const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
-      const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
-      _mm256_storeu_ps(w + x, weight8(w0, mi, vi, alpha8, eps8));
-      _mm256_storeu_ps(m + x, mi);
-      _mm256_storeu_ps(v + x, vi);
-    }
+    row_chunk<kBackward>(w, m, v, o, ai, d8, acc0, c18, c28, alpha8, eps8);
+    if (R > 1) row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8);
+    if (R > 2) row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8);
+    if (R > 3) row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8);
   }
-  if (kBackward)
-    for (int r = 0; r < R; ++r) delta[i0 + r] = pairwise8(acc[r]);
+  if (kBackward) {
+    delta[i0] = pairwise8(acc0);
+    if (R > 1) delta[i0 + 1] = pairwise8(acc1);
+    if (R > 2) delta[i0 + 2] = pairwise8(acc2);
+    if (R > 3) delta[i0 + 3] = pairwise8(acc3);
+  }
 }
 
+template <int R, int N>
+void rows_step_n(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
+                 const Adam& s) {
+  if (delta != nullptr)
+    rows_step_<R, true, N>(L, i0, a, d, delta, s);
+  else
+    rows_step_<R, false, N>(L, i0, a, d, delta, s);
+}
+
+// Table 4's output layer (240 outputs) with its row stride known to the compiler: the rows'
+// pointers become one base per array with constant offsets (with a stride known only at run
+// time, the loop's twelve row pointers do not fit the registers and are reloaded).
 template <int R>
 void rows_step(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
                const Adam& s) {
-  if (delta != nullptr)
-    rows_step_<R, true>(L, i0, a, d, delta, s);
+  if (L.n_out == 240)
+    rows_step_n<R, 240>(L, i0, a, d, delta, s);
   else
-    rows_step_<R, false>(L, i0, a, d, delta, s);
+    rows_step_n<R, 0>(L, i0, a, d, delta, s);
 }
 
 // Silent rows. A row i of a kernel whose input a[i] is zero and whose first moments are all
@@ -154,9 +185,8 @@ void silent_entry_step(const LayerState& L, int64_t i, const float* a, const flo
     const __m256 d8 = _mm256_loadu_ps(d + o);
     const __m256 w0 = _mm256_loadu_ps(w + o), m0 = _mm256_loadu_ps(m + o),
                  v0 = _mm256_loadu_ps(v + o);
-    const __m256 g = _mm256_mul_ps(ai8, d8);
-    const __m256 mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
-    const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
+    __m256 mi, vi;
+    moments8(ai8, d8, m0, v0, c18, c28, mi, vi);
     _mm256_storeu_ps(w + o, _mm256_sub_ps(w0, _mm256_mul_ps(mi, alpha)));
     _mm256_storeu_ps(m + o, mi);
     _mm256_storeu_ps(v + o, vi);
@@ -321,6 +351,26 @@ void forward(const LayerState& L, const float* a, float* z, int32_t* used) {
   }
 }
 
+// r[c] lane w <- r[w] lane c: an 8x8 transpose.
+inline void transpose8(__m256* r) {
+  const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+  const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+  const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+  const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
+  const __m256 u0 = _mm256_shuffle_ps(t0, t2, 0x44), u1 = _mm256_shuffle_ps(t0, t2, 0xee);
+  const __m256 u2 = _mm256_shuffle_ps(t1, t3, 0x44), u3 = _mm256_shuffle_ps(t1, t3, 0xee);
+  const __m256 u4 = _mm256_shuffle_ps(t4, t6, 0x44), u5 = _mm256_shuffle_ps(t4, t6, 0xee);
+  const __m256 u6 = _mm256_shuffle_ps(t5, t7, 0x44), u7 = _mm256_shuffle_ps(t5, t7, 0xee);
+  r[0] = _mm256_permute2f128_ps(u0, u4, 0x20);
+  r[1] = _mm256_permute2f128_ps(u1, u5, 0x20);
+  r[2] = _mm256_permute2f128_ps(u2, u6, 0x20);
+  r[3] = _mm256_permute2f128_ps(u3, u7, 0x20);
+  r[4] = _mm256_permute2f128_ps(u0, u4, 0x31);
+  r[5] = _mm256_permute2f128_ps(u1, u5, 0x31);
+  r[6] = _mm256_permute2f128_ps(u2, u6, 0x31);
+  r[7] = _mm256_permute2f128_ps(u3, u7, 0x31);
+}
+
 // One step of one member: rows x (n_in of the first layer), y (n_out of the last).
 void member_step(LayerState* layers, int64_t n_layers, const float* x, const float* y,
                  const Adam& s, float c, int64_t window, int64_t pad, float inv_n,
@@ -364,12 +414,16 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
     _mm256_storeu_ps(q + pad + o, _mm256_mul_ps(e8, e8));
     _mm256_storeu_ps(g + o, _mm256_xor_ps(_mm256_mul_ps(e8, c8), sign));  // -(e * c)
   }
-  // The loss: each of the eight windows' sums in order, side by side, then the windows' sums
-  // in order (paperrepro_mlp_epoch checks that there are eight).
-  const __m256i at8 = _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
-                                         _mm256_set1_epi32(int32_t(window)));
+  // The loss: each of the eight windows' sums in order, side by side (lane w window w's),
+  // then the windows' sums in order (paperrepro_mlp_epoch checks that there are eight, of a
+  // multiple of 8 values each). Eight values of each window at a time, transposed.
   __m256 acc = zero;
-  for (int64_t j = 0; j < window; ++j) acc = _mm256_add_ps(acc, _mm256_i32gather_ps(q + j, at8, 4));
+  for (int64_t j = 0; j < window; j += 8) {
+    __m256 r[8];
+    for (int w = 0; w < 8; ++w) r[w] = _mm256_loadu_ps(q + w * window + j);
+    transpose8(r);
+    for (int c = 0; c < 8; ++c) acc = _mm256_add_ps(acc, r[c]);
+  }
   alignas(32) float parts[8];
   _mm256_store_ps(parts, acc);
   float sum = 0.0f;
@@ -443,9 +497,10 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
                     "mlp_epoch: layers must chain, with multiples of 4 inputs and of 8 outputs");
   }
   const int64_t n_in = layers[0].n_in, n_out = layers[n_layers - 1].n_out;
-  if (n_out + 2 * pad != 8 * window)
+  if (n_out + 2 * pad != 8 * window || window % 8 != 0)
     return refuse(error, error_size,
-                  "mlp_epoch: the loss's windows must be eight: n_out + 2 * pad == 8 * window");
+                  "mlp_epoch: the loss's windows must be eight of a multiple of 8 values: "
+                  "n_out + 2 * pad == 8 * window, window % 8 == 0");
   for (int64_t t = 0; t < steps * K; ++t)
     if (rows[t] < 0 || rows[t] >= n_rows)
       return refuse(error, error_size, "mlp_epoch: a row index is out of range");
@@ -487,6 +542,13 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
       Adam s = base;
       s.alpha = alpha[t];
       const int64_t row = rows[t * K + k];
+      if (t + 1 < steps) {  // the next step's sample (a random row of X and Y) on its way
+        const int64_t next = rows[(t + 1) * K + k];
+        const char* y_next = reinterpret_cast<const char*>(Y + next * n_out);
+        for (int64_t b = 0; b < n_out * int64_t(sizeof(float)); b += 64)
+          _mm_prefetch(y_next + b, _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(X + next * n_in), _MM_HINT_T0);
+      }
       member_step(member, n_layers, X + row * n_in, Y + row * n_out, s, c, window, pad, inv_n,
                   losses + k, buf.data(), used.data());
     }
