@@ -7,7 +7,10 @@ member counts K; its cost per member-step is the wall time divided by steps x K.
 baseline is the paper's setup, ``model.fit(X, Y, batch_size=1)`` of one Table-4 model on
 the TensorFlow backend (Keras' default compile), timed in a child process because the
 backend is fixed per process. Both use the same thread count (default 1: on this 2-core
-machine two single-threaded jobs side by side beat one two-threaded job).
+machine two single-threaded jobs side by side beat one two-threaded job). The trainer's group
+(K = 4) and the baseline are timed in ``--rounds`` (3) alternating rounds and each reported as
+the median of its rounds: the clock of these shared cores drifts by 10-30% within minutes,
+and two figures taken minutes apart would measure the drift.
 
 It then times what the workflow runs: ``JOBS`` (2) training jobs at once, each its own
 process on one thread, as ``snakemake -c2`` runs them on two cores. Each job calls the
@@ -26,7 +29,8 @@ joints x 4 folds x 240 repeats x 1881 steps x 10000 epochs: the milestones resum
 sweep costs its last milestone) and of the default profile, in CPU-hours.
 
 Last stdout line: JSON with ``us_per_member_step`` (at the trainer's group size, one job
-alone), ``baseline_us_per_step``, ``ratio``, the per-K figures, the two jobs' figures
+alone), ``baseline_us_per_step`` (medians of the rounds), ``ratio`` (of the two), ``rounds``
+(each round's pair), the per-K figures, the two jobs' figures
 (``jobs_us_per_member_step``: the slower job's; ``jobs_member_steps_per_second``: the slower
 job's, from its metrics; ``jobs_logged_member_steps_per_second``: from its last progress
 line; ``jobs_silent_rows``: each job's fraction of silent kernel rows at its end, see
@@ -59,6 +63,7 @@ STEPS = PAPER_CYCLES - PAPER_CYCLES // N_SPLITS  # 1881 training samples per fol
 MEMBERS = (1, 2, 4, 8, 16, 32)
 JOBS = 2  # training jobs at once: snakemake -c2 on the two cores
 JOB_EPOCHS = 200  # the default profile's last milestone trains 200 epochs (200 -> 400)
+ROUNDS = 3  # the trainer's group and the baseline, alternating
 RANDOM_STATE = 1  # RepeatedKFold's, as the profiles'
 RATE = re.compile(r"\(([\d,]+) member-steps/s")
 
@@ -108,6 +113,13 @@ def time_stacked(members: int, steps: int, epochs: int, fused: bool | None = Non
         "us_per_step": seconds / (epochs * steps) * 1e6,
         "first_epoch_s": compile_s,
     }
+
+
+def print_stacked(k: int, row: dict, note: str = "") -> None:
+    print(
+        f"stacked JAX, K={k:3d}: {row['us_per_member_step']:7.2f} us/member-step "
+        f"({row['us_per_step']:8.1f} us/step, first epoch {row['first_epoch_s']:.1f} s){note}"
+    )
 
 
 def baseline_child(steps: int, threads: int) -> None:
@@ -308,6 +320,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=STEPS, help="steps per epoch")
     parser.add_argument("--epochs", type=int, default=3, help="timed epochs per K")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--rounds", type=int, default=ROUNDS, help="alternating rounds of the group and baseline"
+    )
     parser.add_argument("--jobs", type=int, default=JOBS, help="training jobs at once (0: none)")
     parser.add_argument("--job-epochs", type=int, default=JOB_EPOCHS, help="epochs per job")
     parser.add_argument("--baseline-child", action="store_true", help=argparse.SUPPRESS)
@@ -325,15 +340,32 @@ def main() -> None:
     configure("jax", args.threads)
     from paperrepro.learning.trainer import DEFAULT_MAX_MEMBERS
 
+    if args.rounds < 1:
+        raise SystemExit(f"--rounds={args.rounds}: expected at least 1")
     members = sorted({int(k) for k in args.members.split(",")} | {4, DEFAULT_MAX_MEMBERS})
     by_k = {}
     for k in members:
-        by_k[k] = time_stacked(k, args.steps, args.epochs)
-        row = by_k[k]
+        if k != DEFAULT_MAX_MEMBERS:
+            by_k[k] = time_stacked(k, args.steps, args.epochs)
+            print_stacked(k, by_k[k])
+    # The trainer's group and the baseline in alternating rounds, each the median of its own.
+    rounds = []
+    for r in range(args.rounds):
+        group = time_stacked(DEFAULT_MAX_MEMBERS, args.steps, args.epochs)
+        print_stacked(DEFAULT_MAX_MEMBERS, group, f" (round {r + 1} of {args.rounds})")
+        baseline = run_baseline(args.steps, args.threads)
         print(
-            f"stacked JAX, K={k:3d}: {row['us_per_member_step']:7.2f} us/member-step "
-            f"({row['us_per_step']:8.1f} us/step, first epoch {row['first_epoch_s']:.1f} s)"
+            f"plain Keras fit, {baseline['backend']} backend, batch 1: "
+            f"{baseline['us_per_step']:.1f} us/step (jit_compile={baseline['jit_compile']}) "
+            f"(round {r + 1} of {args.rounds})"
         )
+        rounds.append((group, baseline))
+    by_k[DEFAULT_MAX_MEMBERS] = {
+        key: float(np.median([g[key] for g, _ in rounds]))
+        for key in ("us_per_member_step", "us_per_step", "first_epoch_s")
+    }
+    baseline_us = float(np.median([b["us_per_step"] for _, b in rounds]))
+    baseline = {**rounds[0][1], "us_per_step": baseline_us}
     best = min(by_k, key=lambda k: by_k[k]["us_per_member_step"])
     # The same group in the scan of Keras' own step (the same bits), in this run: what the
     # fused epoch gains.
@@ -358,17 +390,13 @@ def main() -> None:
             f"CPU {job['cpu_us_per_member_step']:.2f} us/member-step; "
             f"silent rows at the end {job['silent_rows']:.1%}"
         )
-    baseline = run_baseline(args.steps, args.threads)
     ours = by_k[DEFAULT_MAX_MEMBERS]["us_per_member_step"]
     ratio = baseline["us_per_step"] / ours
     cost = profile_cost(ours, by_k[4]["us_per_member_step"], baseline["us_per_step"], args.threads)
     print(
-        f"plain Keras fit, {baseline['backend']} backend, batch 1: "
-        f"{baseline['us_per_step']:.1f} us/step (jit_compile={baseline['jit_compile']})"
-    )
-    print(
         f"stacked at K={DEFAULT_MAX_MEMBERS} (the trainer's group size): {ours:.2f} "
-        f"us/member-step, {ratio:.0f}x faster; best K={best} "
+        f"us/member-step against plain Keras' {baseline['us_per_step']:.1f} us/step (medians of "
+        f"{args.rounds} rounds), {ratio:.0f}x faster; best K={best} "
         f"({by_k[best]['us_per_member_step']:.2f} us), {args.threads} thread(s)"
     )
     for name, c in cost.items():
@@ -388,6 +416,13 @@ def main() -> None:
         "baseline_backend": baseline["backend"],
         "baseline_us_per_step": round(baseline["us_per_step"], 2),
         "ratio": round(ratio, 1),
+        "rounds": [
+            {
+                "us_per_member_step": round(g["us_per_member_step"], 3),
+                "baseline_us_per_step": round(b["us_per_step"], 2),
+            }
+            for g, b in rounds
+        ],
         "best_members": best,
         "fused_adam": fused_adam.status() is None,
         "keras_update_us_per_member_step": (

@@ -84,11 +84,22 @@ def test_adam_floor_refuses_an_empty_run() -> None:
 def test_train_step_times_two_workflow_jobs() -> None:
     """The benchmark's jobs run the training script's path (folds file, compile cache)."""
     run = _benchmark(
-        "train_step.py", "--members=4", "--steps=40", "--epochs=1", "--job-epochs=2", timeout=600
+        "train_step.py",
+        "--members=4",
+        "--steps=40",
+        "--epochs=1",
+        "--job-epochs=2",
+        "--rounds=2",
+        timeout=600,
     )
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert (result["jobs"], result["job_epochs"]) == (2, 2)
+    # The group and the baseline each the median of their alternating rounds.
+    assert len(result["rounds"]) == 2
+    for key in ("us_per_member_step", "baseline_us_per_step"):
+        median = float(np.median([r[key] for r in result["rounds"]]))
+        assert abs(result[key] - median) < 1e-3 * median + 0.01
     if result["fused_adam"]:  # the same group with Keras' own update, timed beside it
         assert result["keras_update_us_per_member_step"] > 0
     else:
@@ -102,6 +113,12 @@ def test_train_step_times_two_workflow_jobs() -> None:
     # The paper profile at paperrepro cost's 12 x 960 x 1881 x 10000 member-steps, one thread.
     hours = 12 * 960 * 1881 * 10000 * result["us_per_member_step"] / 3.6e9
     assert abs(result["paper_cpu_hours"] - hours) < 1e-3 * hours
+
+
+def test_train_step_refuses_no_rounds() -> None:
+    run = _benchmark("train_step.py", "--rounds=0", timeout=300)
+    assert run.returncode != 0
+    assert "--rounds=0: expected at least 1" in run.stderr
 
 
 def test_silent_rows_counts_rows_of_zero_first_moments() -> None:
