@@ -42,6 +42,7 @@ workflow's own logs give the dataset's.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
 import os
@@ -107,8 +108,13 @@ def time_stacked(members: int, steps: int, epochs: int, fused: bool | None = Non
     losses = scan.fit(X, Y, rows[steps:], steps, initial_epoch=1)
     seconds = time.perf_counter() - start
     assert np.all(np.isfinite(losses)) and np.all(losses[-1] < losses[0] * 1.5)
+    state = [*model.get_weights(), *(np.asarray(v.value) for v in model.optimizer.variables)]
     return {
         "members": members,
+        # The trained weights and Adam's variables: equal digests, equal bits.
+        "digest": hashlib.sha256(
+            b"".join(np.ascontiguousarray(x).tobytes() for x in state)
+        ).hexdigest(),
         "us_per_member_step": seconds / (epochs * steps * members) * 1e6,
         "us_per_step": seconds / (epochs * steps) * 1e6,
         "first_epoch_s": compile_s,

@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+from paperrepro.learning import fused_adam
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
@@ -119,6 +122,34 @@ def test_train_step_refuses_no_rounds() -> None:
     run = _benchmark("train_step.py", "--rounds=0", timeout=300)
     assert run.returncode != 0
     assert "--rounds=0: expected at least 1" in run.stderr
+
+
+@pytest.mark.skipif(not fused_adam.available(), reason=f"fused Adam: {fused_adam.status()}")
+def test_kernel_ab_tells_the_same_bits_from_others(tmp_path: Path) -> None:
+    """Two versions timed in turn; equal bits are told from a change that moves them."""
+    kernel = REPO / "src" / "paperrepro" / "learning" / "mlp_epoch.cc"
+    same, moved = tmp_path / "same.cc", tmp_path / "moved.cc"
+    text = kernel.read_text()
+    same.write_text(text + "\n// a comment: another build, the same code\n")
+    first_moment = "mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);"
+    assert first_moment in text
+    # The first moment rounded twice instead of once: Keras' bits no more.
+    moved.write_text(
+        text.replace(
+            first_moment,
+            "mi = _mm256_add_ps(_mm256_mul_ps(_mm256_fmsub_ps(ai8, d8, m0), c18), m0);",
+        )
+    )
+    small = ("--rounds=2", "--epochs=1", "--steps=40")
+    for other, want in ((same, True), (moved, False)):
+        run = _benchmark("kernel_ab.py", "worktree", str(other), *small, timeout=600)
+        assert run.returncode == 0, run.stderr[-2000:]
+        result = json.loads(run.stdout.strip().splitlines()[-1])
+        assert result["same_bits"] is want
+        assert len(result["ratios"]) == 2 and result["ratio"] > 0
+    run = _benchmark("kernel_ab.py", "no-such-revision", *small, timeout=300)
+    assert run.returncode != 0
+    assert "'no-such-revision': expected 'worktree', a file or a git revision" in run.stderr
 
 
 def test_silent_rows_counts_rows_of_zero_first_moments() -> None:

@@ -25,6 +25,7 @@ same bits, slower.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
@@ -78,19 +79,23 @@ def _compiler_version(compiler: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else ""
 
 
-def build(directory: str | os.PathLike[str] | None = None) -> Path:
-    """The compiled kernel (built if missing) in ``directory`` (default :func:`cache_dir`)."""
+def build(
+    directory: str | os.PathLike[str] | None = None, source: str | os.PathLike[str] = SOURCE
+) -> Path:
+    """The compiled kernel (built if missing) in ``directory`` (default :func:`cache_dir`);
+    ``source`` another version of ``mlp_epoch.cc`` (``benchmarks/kernel_ab.py``)."""
+    source = Path(source)
     compiler = _compiler()
     digest = hashlib.sha256()
     for part in (
-        SOURCE.read_bytes(),
+        source.read_bytes(),
         " ".join(FLAGS).encode(),
         _compiler_version(compiler).encode(),
     ):
         digest.update(part)
         digest.update(b"\0")
     out_dir = Path(directory) if directory is not None else cache_dir()
-    library = out_dir / f"{SOURCE.stem}-{digest.hexdigest()[:16]}.so"
+    library = out_dir / f"{SOURCE.stem}-{digest.hexdigest()[:16]}.so"  # named by the source
     if library.exists():
         return library
     try:
@@ -102,7 +107,7 @@ def build(directory: str | os.PathLike[str] | None = None) -> Path:
     command = [compiler, *FLAGS, "-shared", "-fPIC", "-w"]
     try:
         done = subprocess.run(
-            [*command, str(SOURCE), "-o", tmp],
+            [*command, str(source), "-o", tmp],
             capture_output=True,
             text=True,
             timeout=BUILD_SECONDS,
@@ -112,10 +117,10 @@ def build(directory: str | os.PathLike[str] | None = None) -> Path:
             # merely mention a type named Error.
             lines = [line for line in done.stderr.splitlines() if "error:" in line.lower()]
             first = (lines or done.stderr.splitlines() or ["no message"])[0]
-            raise FusedAdamUnavailable(f"{Path(compiler).name} failed on {SOURCE.name}: {first}")
+            raise FusedAdamUnavailable(f"{Path(compiler).name} failed on {source.name}: {first}")
         os.replace(tmp, library)
     except subprocess.TimeoutExpired:
-        raise FusedAdamUnavailable(f"compiling {SOURCE.name} took over {BUILD_SECONDS} s") from None
+        raise FusedAdamUnavailable(f"compiling {source.name} took over {BUILD_SECONDS} s") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -133,6 +138,34 @@ def _why_not() -> str | None:
     return None
 
 
+def load(library: str | os.PathLike[str]):
+    """The epoch function of a compiled kernel (:func:`build`), through ``ctypes``."""
+    epoch = getattr(ctypes.CDLL(str(library)), SYMBOL)
+    i64, ptr = ctypes.c_int64, ctypes.c_void_p
+    # consts, window, pad, alpha, steps, K, rows, X, Y, n_rows, n_layers, dims,
+    # state, losses, error, error_size
+    epoch.argtypes = [ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr, i64, i64, ptr]
+    epoch.argtypes += [ptr, ptr, ctypes.c_char_p, i64]
+    epoch.restype = ctypes.c_int
+    return epoch
+
+
+@contextlib.contextmanager
+def kernel_from(source: str | os.PathLike[str]):
+    """Within the block, the trainer's epochs run the kernel built from ``source`` (another
+    version of ``mlp_epoch.cc``, to time two versions in one process:
+    ``benchmarks/kernel_ab.py``); the loaded kernel is back after it."""
+    reason = status()
+    if reason is not None:
+        raise FusedAdamUnavailable(f"fused Adam not loaded: {reason}")
+    saved = _state["epoch"]
+    _state["epoch"] = load(build(source=source))
+    try:
+        yield
+    finally:
+        _state["epoch"] = saved
+
+
 def status() -> str | None:
     """None when the kernel is loaded (built first if need be); else why not, in one line.
     Decided once per process."""
@@ -140,17 +173,9 @@ def status() -> str | None:
         reason = _why_not()
         if reason is None:
             try:
-                epoch = getattr(ctypes.CDLL(str(build())), SYMBOL)
+                _state["epoch"] = load(build())
             except (FusedAdamUnavailable, OSError, AttributeError) as exc:
                 reason = str(exc)
-            else:
-                i64, ptr = ctypes.c_int64, ctypes.c_void_p
-                # consts, window, pad, alpha, steps, K, rows, X, Y, n_rows, n_layers, dims,
-                # state, losses, error, error_size
-                epoch.argtypes = [ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr, i64, i64, ptr]
-                epoch.argtypes += [ptr, ptr, ctypes.c_char_p, i64]
-                epoch.restype = ctypes.c_int
-                _state["epoch"] = epoch
         _state["reason"] = reason
     return _state["reason"]  # type: ignore[return-value]
 
@@ -246,6 +271,8 @@ __all__ = [
     "build",
     "cache_dir",
     "describe",
+    "kernel_from",
+    "load",
     "mlp_epoch",
     "status",
 ]
