@@ -90,6 +90,20 @@ def silent_units(model, trap: str | None = None) -> None:
     st.set_adam_state(model, 5000, momentum, velocity)
 
 
+def zero_output(model) -> None:
+    """Output 0 exactly zero in the first step, among rows of zero input (``mlp_epoch.cc``'s
+    forward pass leaves those out, then sums a chunk of outputs with a zero among them again
+    over every row): layer-2 units 0 and 1 the same, W3's rows 0 and 1 at +1 and -1 for
+    output 0 and its other rows at 0, so that output 0 is a - a + 0 + ... = +0."""
+    w = st.stacked_weights(model)
+    w["W2"][:, :, 1] = w["W2"][:, :, 0]
+    w["b2"][:, 1] = w["b2"][:, 0]
+    w["W3"][:, :, 0] = 0.0
+    w["W3"][:, 0, 0] = 1.0
+    w["W3"][:, 1, 0] = -1.0
+    st.set_stacked_weights(model, w)
+
+
 def train(
     members: int,
     fused: bool,
@@ -98,10 +112,12 @@ def train(
     extreme: bool = False,
     silent: bool = False,
     trap: str | None = None,
+    zero: bool = False,
 ) -> list[bytes]:
     """Every weight and optimizer variable, then the epochs' losses, as bytes, after
     ``epochs`` epochs of ``steps`` (from :func:`extreme_moments` with ``extreme``, from
-    :func:`silent_units` with ``silent``, and its ``trap``)."""
+    :func:`silent_units` with ``silent``, and its ``trap``; with :func:`zero_output` with
+    ``zero``)."""
     X, Y = cycles()
     if silent:
         X[:, 3] = 0.0
@@ -121,6 +137,8 @@ def train(
         extreme_moments(model)
     if silent:
         silent_units(model, trap)
+    if zero:
+        zero_output(model)
     scan = st.EpochScan(model, fused=fused)
     assert scan.fused is fused
     losses = scan.fit(X, Y, rows, steps)
@@ -145,6 +163,13 @@ def test_fused_epoch_equals_keras_steps_bit_for_bit(members: int) -> None:
 @needs_kernel
 def test_fused_epoch_equals_keras_steps_from_extreme_moments() -> None:
     fused, keras_update = train(3, True, epochs=2, extreme=True), train(3, False, 2, extreme=True)
+    for i, (a, b) in enumerate(zip(fused, keras_update, strict=True)):
+        assert a == b, f"variable {i} differs"
+
+
+@needs_kernel
+def test_fused_epoch_equals_keras_steps_with_a_zero_output() -> None:
+    fused, keras_update = train(2, True, epochs=2, zero=True), train(2, False, 2, zero=True)
     for i, (a, b) in enumerate(zip(fused, keras_update, strict=True)):
         assert a == b, f"variable {i} differs"
 

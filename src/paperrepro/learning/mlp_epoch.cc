@@ -20,7 +20,8 @@
 // weight (benchmarks/adam_floor.py, sqrt_div_alone). Rows of a kernel fed by a unit that has
 // been off long enough for their first moments to underflow to zero ("silent rows", below)
 // are the exception: there the division is exactly +0, and the step updates their second
-// moments alone and leaves them out of the next forward pass, with the same bits.
+// moments alone, with the same bits. The forward pass leaves out every row of zero input (a
+// ReLU unit off for the sample) whose weights are finite, with the same bits (forward).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -45,6 +46,7 @@ struct LayerState {
   int64_t n_in, n_out;
   float *w, *m, *v, *b, *mb, *vb;  // this member's, updated in place
   uint8_t* silent;  // per row (input): 1 while the row is silent, else 0
+  uint8_t* finite;  // per row: 1 if its weights are known to be all finite, else 0
   uint16_t* idle;   // per row: steps since its input was last nonzero (wrapping)
 };
 
@@ -54,6 +56,12 @@ inline float pairwise8(__m256 acc) {
   const __m256 u = _mm256_add_ps(t, _mm256_permute_ps(t, 0x4e));      // lanes 4k: the quads
   const __m128 s = _mm_add_ss(_mm256_castps256_ps128(u), _mm256_extractf128_ps(u, 1));
   return _mm_cvtss_f32(s) + 0.0f;
+}
+
+// Each lane all ones where x is finite, else zero.
+inline __m256 finite8(__m256 x) {
+  const __m256 abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  return _mm256_cmp_ps(_mm256_and_ps(x, abs), _mm256_set1_ps(3.40282347e38f), _CMP_LE_OQ);
 }
 
 // A kernel's new moments from its gradient's factors, as XLA computes them (see the top).
@@ -68,13 +76,16 @@ inline void moments8(__m256 ai8, __m256 d8, __m256 m0, __m256 v0, __m256 c18, __
 // backward product's FMA into acc (from the weights before the update).
 template <bool kBackward>
 inline void row_chunk(float* w, float* m, float* v, int64_t x, const float* ai, __m256 d8,
-                      __m256& acc, __m256 c18, __m256 c28, __m256 alpha8, __m256 eps8) {
+                      __m256& acc, __m256 c18, __m256 c28, __m256 alpha8, __m256 eps8,
+                      __m256& wild) {
   const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
                v0 = _mm256_loadu_ps(v + x);
   if (kBackward) acc = _mm256_fmadd_ps(w0, d8, acc);
   __m256 mi, vi;
   moments8(_mm256_broadcast_ss(ai), d8, m0, v0, c18, c28, mi, vi);
-  _mm256_storeu_ps(w + x, weight8(w0, mi, vi, alpha8, eps8));
+  const __m256 wi = weight8(w0, mi, vi, alpha8, eps8);
+  wild = _mm256_add_ps(wild, wi);  // an inf or NaN carries into the sum (so does an overflow)
+  _mm256_storeu_ps(w + x, wi);
   _mm256_storeu_ps(m + x, mi);
   _mm256_storeu_ps(v + x, vi);
 }
@@ -94,18 +105,21 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
   const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
   const int64_t n = N > 0 ? N : L.n_out;
   // One named sum per row: an array of them is kept in memory, a store per step and row.
-  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0, wild = acc0;
   const float* ai = a + i0;  // broadcast from memory in the loop: registers for the sums
   float* w = L.w + i0 * n;
   float* m = L.m + i0 * n;
   float* v = L.v + i0 * n;
   for (int64_t o = 0; o < n; o += 8) {
     const __m256 d8 = _mm256_loadu_ps(d + o);
-    row_chunk<kBackward>(w, m, v, o, ai, d8, acc0, c18, c28, alpha8, eps8);
-    if (R > 1) row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8);
-    if (R > 2) row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8);
-    if (R > 3) row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8);
+    row_chunk<kBackward>(w, m, v, o, ai, d8, acc0, c18, c28, alpha8, eps8, wild);
+    if (R > 1) row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8, wild);
+    if (R > 2) row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8, wild);
+    if (R > 3) row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8, wild);
   }
+  // The rows' weights all finite, or (if one is not) none known to be.
+  const uint8_t finite = uint8_t(_mm256_movemask_ps(finite8(wild)) == 0xff);
+  for (int r = 0; r < R; ++r) L.finite[i0 + r] = finite;
   if (kBackward) {
     delta[i0] = pairwise8(acc0);
     if (R > 1) delta[i0 + 1] = pairwise8(acc1);
@@ -143,8 +157,8 @@ void rows_step(const LayerState& L, int64_t i0, const float* a, const float* d, 
 // sqrt(v') + epsilon is finite and positive. The division (m' * alpha) / (sqrt(v') + epsilon)
 // is then +0 and w' = w - +0 = w, bit for bit: the update needs no divider, and only the
 // second moments change. The row's backward product is masked away (a[i] = max(p, 0) + 0 is
-// +0 only where the pre-activation p <= 0), and its forward terms fma(w, +0, z) leave z as it
-// is (z starts at +0 and no FMA turns it into -0). A row's first silent step is computed in
+// +0 only where the pre-activation p <= 0), and the forward pass leaves it out as it does any
+// row of zero input and finite weights (forward, below). A row's first silent step is computed in
 // full (silent_entry_step) and marks it; while a[i] stays zero its later steps update the
 // second moments alone (silent_step); any other step clears the mark.
 
@@ -157,7 +171,6 @@ bool silent_row(const LayerState& L, int64_t i) {
   const float* v = L.v + i * n;
   const __m256i magnitude = _mm256_set1_epi32(0x7fffffff);
   const __m256 zero = _mm256_setzero_ps(), top = _mm256_set1_ps(3.40282347e38f);
-  const __m256 abs = _mm256_castsi256_ps(magnitude);
   for (int64_t o = 0; o < n; o += 8) {
     if (!_mm256_testz_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(m + o)),
                             magnitude))
@@ -165,7 +178,7 @@ bool silent_row(const LayerState& L, int64_t i) {
     const __m256 v8 = _mm256_loadu_ps(v + o);
     const __m256 ok = _mm256_and_ps(
         _mm256_and_ps(_mm256_cmp_ps(v8, zero, _CMP_GE_OQ), _mm256_cmp_ps(v8, top, _CMP_LE_OQ)),
-        _mm256_cmp_ps(_mm256_and_ps(_mm256_loadu_ps(w + o), abs), top, _CMP_LE_OQ));
+        finite8(_mm256_loadu_ps(w + o)));
     if (_mm256_movemask_ps(ok) != 0xff) return false;
   }
   return true;
@@ -192,6 +205,7 @@ void silent_entry_step(const LayerState& L, int64_t i, const float* a, const flo
     _mm256_storeu_ps(v + o, vi);
   }
   L.silent[i] = 1;
+  L.finite[i] = 1;  // checked by silent_row, and unchanged
 }
 
 // A marked row's later steps: the second moments alone (the first stay +0, the weights as
@@ -210,12 +224,8 @@ void silent_step(const LayerState& L, int64_t i, const float* a, const float* d,
 
 // Whether all n values of x (a multiple of 8) are finite.
 bool all_finite(const float* x, int64_t n) {
-  const __m256 abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
-  const __m256 top = _mm256_set1_ps(3.40282347e38f);
   __m256 ok = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
-  for (int64_t j = 0; j < n; j += 8)
-    ok = _mm256_and_ps(ok, _mm256_cmp_ps(_mm256_and_ps(_mm256_loadu_ps(x + j), abs), top,
-                                         _CMP_LE_OQ));
+  for (int64_t j = 0; j < n; j += 8) ok = _mm256_and_ps(ok, finite8(_mm256_loadu_ps(x + j)));
   return _mm256_movemask_ps(ok) == 0xff;
 }
 
@@ -329,13 +339,20 @@ void forward_block(const LayerState& L, const float* a, const int32_t* used, int
   for (int c = 0; c < NC; ++c) _mm256_storeu_ps(z + o0 + 8 * c, acc[c]);
 }
 
-// z = w^T a for a layer of n_out = 8 * chunks outputs, without the silent rows whose input is
-// zero (their terms leave z as it is); used: n_in ints of scratch.
-void forward(const LayerState& L, const float* a, float* z, int32_t* used) {
+// z = w^T a for a layer of n_out = 8 * chunks outputs, without the rows whose input is zero
+// and whose weights are all finite (L.finite): such a row's term fma(w, +0, z) = z + (+-0) is
+// z, but where z is -0 and w >= +0 (it gives +0). A partial sum is -0 only where a negative
+// result below FLT_MIN was flushed to zero, and from there on the two sums differ at most in
+// the sign of a zero; so an output that comes out nonzero is XLA's. A hidden layer's zero
+// pre-activation is seen only by max(z + b, 0) + 0 and by the mask z + b > 0, which do not
+// tell -0 from +0; the output layer's (signed_zeros) goes on into y - y_pred, so there each
+// chunk of outputs with a zero among them is summed again over every row.
+// used: n_in ints of scratch.
+void forward(const LayerState& L, const float* a, float* z, int32_t* used, bool signed_zeros) {
   int64_t n = 0;
   for (int64_t i = 0; i < L.n_in; ++i) {
     used[n] = int32_t(i);
-    n += !(L.silent[i] && a[i] == 0.0f);
+    n += !(L.finite[i] && a[i] == 0.0f);
   }
   int64_t o = 0;
   for (; o + 64 <= L.n_out; o += 64) forward_block<8>(L, a, used, n, o, z);
@@ -348,6 +365,16 @@ void forward(const LayerState& L, const float* a, float* z, int32_t* used) {
     case 2: forward_block<2>(L, a, used, n, o, z); break;
     case 1: forward_block<1>(L, a, used, n, o, z); break;
     default: break;
+  }
+  if (!signed_zeros || n == L.n_in) return;
+  const __m256 zero = _mm256_setzero_ps();
+  for (int64_t c = 0; c < L.n_out; c += 8) {
+    if (_mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(z + c), zero, _CMP_EQ_OQ)) == 0)
+      continue;
+    __m256 acc = zero;
+    for (int64_t i = 0; i < L.n_in; ++i)
+      acc = _mm256_fmadd_ps(_mm256_loadu_ps(L.w + i * L.n_out + c), _mm256_set1_ps(a[i]), acc);
+    _mm256_storeu_ps(z + c, acc);
   }
 }
 
@@ -394,7 +421,7 @@ void member_step(LayerState* layers, int64_t n_layers, const float* x, const flo
   for (int64_t i = 0; i < layers[0].n_in; ++i) a[0][i] = x[i];
   for (int64_t l = 0; l < n_layers; ++l) {  // every n_out is a multiple of 8
     const LayerState& L = layers[l];
-    forward(L, a[l], p[l], used);
+    forward(L, a[l], p[l], used, l + 1 == n_layers);
     for (int64_t o = 0; o < L.n_out; o += 8) {
       const __m256 z = _mm256_add_ps(_mm256_loadu_ps(p[l] + o), _mm256_loadu_ps(L.b + o));
       _mm256_storeu_ps(p[l] + o, z);
@@ -513,6 +540,7 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
   for (int64_t l = 0; l < n_layers; ++l) rows_total += layers[l].n_in;
   std::vector<uint8_t> silent(static_cast<size_t>(rows_total));
   std::vector<uint16_t> idle(static_cast<size_t>(rows_total));
+  std::vector<uint8_t> finite(static_cast<size_t>(rows_total));
   std::vector<int32_t> used(static_cast<size_t>(rows_total));  // any layer's n_in fits
   const XlaFloatMode mode;
   for (int64_t k = 0; k < K; ++k) {
@@ -520,6 +548,7 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
     std::fill(idle.begin(), idle.end(), uint16_t(kProbe - 1));  // probe at its first idle step
     uint8_t* marks = silent.data();
     uint16_t* counts = idle.data();
+    uint8_t* finites = finite.data();
     LayerState member[8];
     for (int64_t l = 0; l < n_layers; ++l) {
       const int64_t ni = layers[l].n_in, no = layers[l].n_out;
@@ -533,8 +562,12 @@ extern "C" int paperrepro_mlp_epoch(const float* consts, int64_t window, int64_t
                    at[4] + k * no,
                    at[5] + k * no,
                    marks,
+                   finites,
                    counts};
+      for (int64_t i = 0; i < ni; ++i)  // as the state comes in
+        finites[i] = uint8_t(all_finite(member[l].w + i * no, no));
       marks += ni;
+      finites += ni;
       counts += ni;
     }
     losses[k] = 0.0f;
