@@ -113,9 +113,12 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
   for (int64_t o = 0; o < n; o += 8) {
     const __m256 d8 = _mm256_loadu_ps(d + o);
     row_chunk<kBackward>(w, m, v, o, ai, d8, acc0, c18, c28, alpha8, eps8, wild);
-    if (R > 1) row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8, wild);
-    if (R > 2) row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8, wild);
-    if (R > 3) row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8, wild);
+    if (R > 1)
+      row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8, wild);
+    if (R > 2)
+      row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8, wild);
+    if (R > 3)
+      row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8, wild);
   }
   // The rows' weights all finite, or (if one is not) none known to be.
   const uint8_t finite = uint8_t(_mm256_movemask_ps(finite8(wild)) == 0xff);
@@ -340,8 +343,8 @@ void forward_block(const LayerState& L, const float* a, const int32_t* used, int
 }
 
 // z = w^T a for a layer of n_out = 8 * chunks outputs, without the rows whose input is zero
-// and whose weights are all finite (L.finite): such a row's term fma(w, +0, z) = z + (+-0) is
-// z, but where z is -0 and w >= +0 (it gives +0). A partial sum is -0 only where a negative
+// and whose weights are all finite (L.finite): such a row's term fma(w, 0, z) = z + (+-0) is
+// z, but where z is -0 and the product +0 (it gives +0). A partial sum is -0 only where a negative
 // result below FLT_MIN was flushed to zero, and from there on the two sums differ at most in
 // the sign of a zero; so an output that comes out nonzero is XLA's. A hidden layer's zero
 // pre-activation is seen only by max(z + b, 0) + 0 and by the mask z + b > 0, which do not
