@@ -79,28 +79,29 @@ def main() -> None:
     if not fused_adam.available():
         raise SystemExit(f"the fused kernel is unavailable here: {fused_adam.status()}")
     steps = args.steps or train_step.STEPS
+    versions = (args.a, args.b)  # by position: A and B may name the same version
     with tempfile.TemporaryDirectory(prefix="kernel_ab") as tmp:
-        sources = {v: source(v, Path(tmp)) for v in (args.a, args.b)}
-        for path in sources.values():  # built before the first round
+        sources = [source(v, Path(tmp)) for v in versions]
+        for path in sources:  # built before the first round
             fused_adam.build(source=path)
-        times: dict[str, list[float]] = {args.a: [], args.b: []}
-        digests: dict[str, set[str]] = {args.a: set(), args.b: set()}
+        times: tuple[list[float], list[float]] = ([], [])
+        digests: tuple[set[str], set[str]] = (set(), set())
         ratios = []
         for r in range(args.rounds):
-            for version in (args.a, args.b):
-                with fused_adam.kernel_from(sources[version]):
+            for i in (0, 1):
+                with fused_adam.kernel_from(sources[i]):
                     timed = train_step.time_stacked(4, steps, args.epochs)
-                times[version].append(timed["us_per_member_step"])
-                digests[version].add(timed["digest"])
-            ratios.append(times[args.b][-1] / times[args.a][-1])
+                times[i].append(timed["us_per_member_step"])
+                digests[i].add(timed["digest"])
+            ratios.append(times[1][-1] / times[0][-1])
             print(
-                f"round {r + 1} of {args.rounds}: A {times[args.a][-1]:.3f}, "
-                f"B {times[args.b][-1]:.3f} us/member-step, B / A {ratios[-1]:.3f}",
+                f"round {r + 1} of {args.rounds}: A {times[0][-1]:.3f}, "
+                f"B {times[1][-1]:.3f} us/member-step, B / A {ratios[-1]:.3f}",
                 flush=True,
             )
-    a_us, b_us = (float(np.median(times[v])) for v in (args.a, args.b))
+    a_us, b_us = (float(np.median(t)) for t in times)
     ratio = float(np.median(ratios))
-    same = digests[args.a] == digests[args.b] and len(digests[args.a]) == 1
+    same = digests[0] == digests[1] and len(digests[0]) == 1
     print(
         f"A {args.a}: {a_us:.3f}, B {args.b}: {b_us:.3f} us/member-step (medians); "
         f"B / A {ratio:.3f} (median of {args.rounds} rounds); "

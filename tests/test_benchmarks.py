@@ -141,8 +141,9 @@ def test_kernel_ab_tells_the_same_bits_from_others(tmp_path: Path) -> None:
         )
     )
     small = ("--rounds=2", "--epochs=1", "--steps=40")
-    for other, want in ((same, True), (moved, False)):
-        run = _benchmark("kernel_ab.py", "worktree", str(other), *small, timeout=600)
+    # A version against itself (by position, not by name), another build of it, another code.
+    for other, want in (("worktree", True), (str(same), True), (str(moved), False)):
+        run = _benchmark("kernel_ab.py", "worktree", other, *small, timeout=600)
         assert run.returncode == 0, run.stderr[-2000:]
         result = json.loads(run.stdout.strip().splitlines()[-1])
         assert result["same_bits"] is want
