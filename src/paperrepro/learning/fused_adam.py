@@ -9,9 +9,10 @@ update of every kernel and bias (each kernel in one pass from its gradient's two
 layer's input and its bias gradient), each with the arithmetic XLA emits for Keras' step (the
 same order of sums, the same roundings, the same fused multiply-adds, XLA's floating-point
 mode), so the weights, moments and losses equal Keras' bit for bit
-(``tests/learning/test_fused_adam.py``). What is left is bound by the CPU's divider: a
-correctly rounded square root and division per parameter (``benchmarks/adam_floor.py``,
-``sqrt_div_alone``). It is called through ``ctypes`` on numpy arrays, updated in place: no
+(``tests/learning/test_fused_adam.py``). What is left is bound by the CPU's divider (a
+correctly rounded square root and division per parameter: ``benchmarks/adam_floor.py``,
+``sqrt_div_alone``) and about as much by moving the output layer's weights and moments
+between the caches every step. It is called through ``ctypes`` on numpy arrays, updated in place: no
 XLA program to trace or compile per job, no copy of the state per epoch.
 
 The kernel is compiled on first use by the system's C++ compiler (``$CXX``, else ``c++``)

@@ -16,10 +16,11 @@
 // The output layer's bias gradient is -(e * c) (e = y - y_pred, c the MSE's scale 2/n), which
 // XLA recomputes inside the update and contracts into the first moment's subtraction:
 //   m' = fma(fma(-e, c, -m), 1 - beta_1, m),  v' = fma(fma(g, g, -v), 1 - beta_2, v), g = -(e*c)
-// The update is bound by the divider: a correctly rounded square root and division per
-// weight (benchmarks/adam_floor.py, sqrt_div_alone). Rows of a kernel fed by a unit that has
-// been off long enough for their first moments to underflow to zero ("silent rows", below)
-// are the exception: there the division is exactly +0, and the step updates their second
+// The update is bound by the divider (a correctly rounded square root and division per
+// weight: benchmarks/adam_floor.py, sqrt_div_alone) and, about as much, by moving the output
+// layer's weights and moments between L1 and L2 every step (docs/decisions.md). Rows of a
+// kernel fed by a unit that has been off long enough for their first moments to underflow to
+// zero ("silent rows", below) are the exception: there the division is exactly +0, and the step updates their second
 // moments alone, with the same bits. The forward pass leaves out every row of zero input (a
 // ReLU unit off for the sample) whose weights are finite, with the same bits (forward).
 #include <algorithm>
