@@ -20,9 +20,10 @@
 // weight: benchmarks/adam_floor.py, sqrt_div_alone) and, about as much, by moving the output
 // layer's weights and moments between L1 and L2 every step (docs/decisions.md). Rows of a
 // kernel fed by a unit that has been off long enough for their first moments to underflow to
-// zero ("silent rows", below) are the exception: there the division is exactly +0, and the step updates their second
-// moments alone, with the same bits. The forward pass leaves out every row of zero input (a
-// ReLU unit off for the sample) whose weights are finite, with the same bits (forward).
+// zero ("silent rows", below) are the exception: there the division is exactly +0, and the
+// step updates their second moments alone, with the same bits. The forward pass leaves out
+// every row of zero input (a ReLU unit off for the sample) whose weights are finite, with the
+// same bits (forward).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
