@@ -599,6 +599,8 @@ class EpochScan:
     def _fit_fused(self, X, Y, rows, steps_per_epoch, initial_epoch, on_epoch) -> np.ndarray:
         """:meth:`fit` in :func:`fused_adam.mlp_epoch`, an epoch a call, on host copies of
         the weights and Adam's variables (written back at the end)."""
+        import jax
+
         model, opt = self.model, self.model.optimizer
         step, firsts, seconds = self._layout
         epochs = len(rows) // steps_per_epoch
@@ -625,9 +627,10 @@ class EpochScan:
             losses.append((total * reciprocal).astype(np.float64))
             if on_epoch is not None:
                 on_epoch(initial_epoch + e + 1, losses[-1])
-        for variable, value in zip(model.trainable_variables, trainable, strict=True):
-            variable.assign(value)
-        for variable, value in zip(opt.variables, optimizer, strict=True):
+        # Onto the device in one call (a call per variable costs about twice as much).
+        variables = [*model.trainable_variables, *opt.variables]
+        values = jax.device_put([*trainable, *optimizer])
+        for variable, value in zip(variables, values, strict=True):
             variable.assign(value)
         return np.stack(losses)
 
