@@ -77,6 +77,26 @@ def snakemake_cli():
     return run_snakemake
 
 
+# The fused kernel's first moment, once rounded (one FMA), as Keras' XLA program computes it.
+FIRST_MOMENT = "mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);"
+
+
+@pytest.fixture
+def moved_kernel(tmp_path: Path) -> Path:
+    """A copy of the fused kernel's source whose first moment is rounded twice (a multiply,
+    then an add): code that builds and runs but no longer gives Keras' bits."""
+    text = (REPO / "src" / "paperrepro" / "learning" / "mlp_epoch.cc").read_text()
+    assert FIRST_MOMENT in text, "the kernel's first moment is no longer one FMA"
+    moved = tmp_path / "moved.cc"
+    moved.write_text(
+        text.replace(
+            FIRST_MOMENT,
+            "mi = _mm256_add_ps(_mm256_mul_ps(_mm256_fmsub_ps(ai8, d8, m0), c18), m0);",
+        )
+    )
+    return moved
+
+
 # What the workflow runs from: a checkout of its own, without tests, results or caches.
 WORKFLOW_SOURCES = ("Snakefile", "workflow", "config", "src", "docs/decisions.md")
 

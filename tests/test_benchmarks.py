@@ -125,21 +125,12 @@ def test_train_step_refuses_no_rounds() -> None:
 
 
 @pytest.mark.skipif(not fused_adam.available(), reason=f"fused Adam: {fused_adam.status()}")
-def test_kernel_ab_tells_the_same_bits_from_others(tmp_path: Path) -> None:
-    """Two versions timed in turn; equal bits are told from a change that moves them."""
+def test_kernel_ab_tells_the_same_bits_from_others(tmp_path: Path, moved_kernel: Path) -> None:
+    """Two versions timed in turn; equal bits are told from a change that moves them (the
+    first moment rounded twice instead of once: Keras' bits no more)."""
     kernel = REPO / "src" / "paperrepro" / "learning" / "mlp_epoch.cc"
-    same, moved = tmp_path / "same.cc", tmp_path / "moved.cc"
-    text = kernel.read_text()
-    same.write_text(text + "\n// a comment: another build, the same code\n")
-    first_moment = "mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);"
-    assert first_moment in text
-    # The first moment rounded twice instead of once: Keras' bits no more.
-    moved.write_text(
-        text.replace(
-            first_moment,
-            "mi = _mm256_add_ps(_mm256_mul_ps(_mm256_fmsub_ps(ai8, d8, m0), c18), m0);",
-        )
-    )
+    same, moved = tmp_path / "same.cc", moved_kernel
+    same.write_text(kernel.read_text() + "\n// a comment: another build, the same code\n")
     small = ("--rounds=2", "--epochs=1", "--steps=40")
     # A version against itself (by position, not by name), another build of it, another code.
     for other, want in (("worktree", True), (str(same), True), (str(moved), False)):

@@ -314,21 +314,12 @@ def test_kernel_refuses_mismatched_shapes(one_step) -> None:
 
 
 @needs_kernel
-def test_kernel_from_swaps_the_kernel_for_a_block(one_step, tmp_path: Path) -> None:
+def test_kernel_from_swaps_the_kernel_for_a_block(one_step, moved_kernel: Path) -> None:
     # Another version of the source (the first moment rounded twice) runs inside the block
     # and moves the bits; after it the loaded kernel is back, with Keras' bits.
     X, Y, layers, rows = one_step
-    text = fused_adam.SOURCE.read_text()
-    first_moment = "mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);"
-    moved = tmp_path / "moved.cc"
-    moved.write_text(
-        text.replace(
-            first_moment,
-            "mi = _mm256_add_ps(_mm256_mul_ps(_mm256_fmsub_ps(ai8, d8, m0), c18), m0);",
-        )
-    )
     before, _ = epoch(layers, X, Y, rows, [1e-3])
-    with fused_adam.kernel_from(moved):
+    with fused_adam.kernel_from(moved_kernel):
         inside, _ = epoch(layers, X, Y, rows, [1e-3])
     after, _ = epoch(layers, X, Y, rows, [1e-3])
     assert not np.array_equal(inside[2][1], before[2][1])  # the output kernel's first moment
