@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+from pathlib import Path
 
 import pytest
 
@@ -27,6 +29,8 @@ from paperrepro.config import (
     walk_setup,
 )
 from paperrepro.paper import SAMPLES_PER_ITERATION
+
+DECISIONS = Path(__file__).resolve().parents[1] / "docs" / "decisions.md"
 
 
 def test_default_composes_to_typed_config(cfg: Config) -> None:
@@ -297,3 +301,24 @@ def test_the_scip_trials_setup_replaces_the_solver_and_the_trial_count() -> None
     assert eval_setup(cfg) == EvalSetup(cfg.robot, cfg.planner, cfg.sim, cfg.eval, cfg.datagen)
     with pytest.raises(ConfigError, match=r"planner\.miqp\.solver.*'enumerate'.*'scip'"):
         compose(["planner.miqp.solver=gurobi"])
+
+
+def test_the_decisions_pages_alternatives_compose(cfg: Config) -> None:
+    # docs/decisions.md's one-page table: every override in its last column composes as
+    # written (the keys of a cell's one code span together), and every key it names exists.
+    table = DECISIONS.read_text().split("## On one page", 1)[1].split("\n## ", 1)[0]
+    rows = [row for row in table.splitlines() if row.startswith("| ") and "---" not in row][1:]
+    assert len(rows) >= 20
+    composed = named = 0
+    for row in rows:
+        for code in re.findall(r"`([^`]+)`", row.rstrip(" |").rsplit(" | ", 1)[1]):
+            words = code.split()
+            if all(re.fullmatch(r"[a-z_][a-z0-9_.]*=\S+", word) for word in words):
+                compose(words)  # raises ConfigError on a bad one
+                composed += 1
+            elif re.fullmatch(r"[a-z_]+(\.[a-z0-9_]+)+", code):
+                node = cfg
+                for part in code.split("."):
+                    node = getattr(node, part)  # AttributeError: no such key
+                named += 1
+    assert composed >= 10 and named >= 5
