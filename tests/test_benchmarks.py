@@ -129,11 +129,11 @@ def test_kernel_ab_tells_the_same_bits_from_others(tmp_path: Path, moved_kernel:
     """Two versions timed in turn; equal bits are told from a change that moves them (the
     first moment rounded twice instead of once: Keras' bits no more)."""
     kernel = REPO / "src" / "paperrepro" / "learning" / "mlp_epoch.cc"
-    same, moved = tmp_path / "same.cc", moved_kernel
+    same = tmp_path / "same.cc"
     same.write_text(kernel.read_text() + "\n// a comment: another build, the same code\n")
     small = ("--rounds=2", "--epochs=1", "--steps=40")
     # A version against itself (by position, not by name), another build of it, another code.
-    for other, want in (("worktree", True), (str(same), True), (str(moved), False)):
+    for other, want in (("worktree", True), (str(same), True), (str(moved_kernel), False)):
         run = _benchmark("kernel_ab.py", "worktree", other, *small, timeout=600)
         assert run.returncode == 0, run.stderr[-2000:]
         result = json.loads(run.stdout.strip().splitlines()[-1])
