@@ -157,3 +157,29 @@ def test_silent_rows_counts_rows_of_zero_first_moments() -> None:
         files = property(lambda self: list(self))
 
     assert train_step.silent_rows(Saved(state)) == 0.3
+
+
+@pytest.mark.skipif(not fused_adam.available(), reason=f"fused Adam: {fused_adam.status()}")
+def test_divider_times_the_fma_root_with_the_dividers_bits() -> None:
+    """The square root on the FMA pipes equals vsqrtps where its exact test takes it and
+    where it falls back (roots below 2^-51, of v below 2^-102: ulp(s) would be subnormal; the
+    bit patterns of [2^-103, 2^-101) hold both), and every share of it
+    leaves the catch-up's weights and moments as the divider's."""
+    run = _benchmark(
+        "divider.py", "--passes=3", "--weights=256", "--check-range=0c000000:0d000000", timeout=300
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["check_patterns"] == 0x0D000000 - 0x0C000000
+    assert result["check_mismatches"] == 0
+    assert 0 < result["check_fallback_share"] < 1
+    assert set(result["same_bits"]) == {f"fma_{q}_of_4" for q in range(1, 5)}
+    assert all(result["same_bits"].values())
+    ns = result["ns_per_vector_step"]
+    assert all(x > 0 for x in ns.values())
+    for name, ratio in result["ratio"].items():
+        assert abs(ratio - ns[name] / ns["divider"]) < 1e-3 * ratio + 1e-3
+    assert result["ratio"]["divider"] == 1.0
+    run = _benchmark("divider.py", "--weights=100", "--no-check", timeout=120)
+    assert run.returncode != 0
+    assert "--weights=100: expected steps and passes >= 1" in run.stderr
