@@ -6,7 +6,12 @@ timing, MIQP enumeration with pruning, IK) and by a baseline that is the same pl
 another solve function (``CrawlPlanner(..., solve=dense_solve)``): every candidate's QP
 assembled densely from scratch, row by row, as a direct transcription of Table 3 and
 Eq. 10-11 would do, and solved by the same piqp. Both must choose the same
-candidate. Times are per iteration (a cycle's plan / 4). Last stdout line: JSON.
+candidate. Times are per iteration (a cycle's plan / 4). Last stdout line: JSON with the
+medians over the cycles (``plan_ms_median``, ``baseline_ms_median``, their ``ratio``; the
+deciding MIQP's QPs solved and assignments, ``qps_solved_median`` and ``candidates_median``;
+every QP a plan solved, bounds' relaxations and the measured state's follow-up included,
+``qp_count_median``), the physics' real-time factor, and the goals set when the planner was
+built (``goal_plan_ms``, ``goal_physics_realtime_factor``).
 """
 
 from __future__ import annotations
@@ -123,7 +128,7 @@ def main() -> None:
     robot = Robot.from_config(cfg.robot, cfg.planner.gait)
     planner = CrawlPlanner(cfg.planner, robot, cfg.sim.gravity)
     baseline = CrawlPlanner(cfg.planner, robot, cfg.sim.gravity, solve=dense_solve)
-    ours, base, qps = [], [], []
+    ours, base, solved, candidates, qp_count = [], [], [], [], []
     for state, goal in states:
         t_ours, plan = median_plan_s(planner, state, goal)
         t_base, plan_base = median_plan_s(baseline, state, goal)
@@ -131,13 +136,17 @@ def main() -> None:
             raise SystemExit(f"baseline chose {plan_base.candidate}, planner {plan.candidate}")
         ours.append(t_ours / ITERATIONS_PER_CYCLE)
         base.append(t_base / ITERATIONS_PER_CYCLE)
-        qps.append(plan.certificate.solved)
+        solved.append(plan.certificate.solved)
+        candidates.append(plan.certificate.candidates)
+        qp_count.append(plan.qp_count)
     plan_ms, base_ms = 1e3 * statistics.median(ours), 1e3 * statistics.median(base)
     rtf = sim_s / physics_s
     print(
         f"{len(states)} cycles from {len(PAIRS)} walks: planning {plan_ms:.2f} ms per iteration "
-        f"(dense rebuilt baseline {base_ms:.2f} ms), median QPs solved per cycle "
-        f"{statistics.median(qps):g} of 9; physics {rtf:.1f}x real time"
+        f"(dense rebuilt baseline {base_ms:.2f} ms); per cycle (medians) the deciding MIQP "
+        f"solved {statistics.median(solved):g} of its {statistics.median(candidates):g} "
+        f"assignments' QPs, {statistics.median(qp_count):g} QPs in all; "
+        f"physics {rtf:.1f}x real time"
     )
     print(
         json.dumps(
@@ -147,7 +156,9 @@ def main() -> None:
                 "plan_ms_median": round(plan_ms, 3),
                 "baseline_ms_median": round(base_ms, 3),
                 "ratio": round(base_ms / plan_ms, 2),
-                "qps_solved_median": statistics.median(qps),
+                "qps_solved_median": statistics.median(solved),
+                "candidates_median": statistics.median(candidates),
+                "qp_count_median": statistics.median(qp_count),
                 "physics_realtime_factor": round(rtf, 1),
                 "goal_plan_ms": 10.0,
                 "goal_physics_realtime_factor": 20.0,
