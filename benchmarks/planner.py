@@ -6,7 +6,9 @@ timing, MIQP enumeration with pruning, IK) and by a baseline that is the same pl
 another solve function (``CrawlPlanner(..., solve=dense_solve)``): every candidate's QP
 assembled densely from scratch, row by row, as a direct transcription of Table 3 and
 Eq. 10-11 would do, and solved by the same piqp. Both must choose the same
-candidate. Times are per iteration (a cycle's plan / 4). Last stdout line: JSON with the
+candidate. Times are per iteration (a cycle's plan / 4), each cycle's the median of
+``--repeats`` (5) plans; ``--walks`` (3) takes the first walks of ``PAIRS``, and any further
+arguments are config overrides. Last stdout line: JSON with the
 medians over the cycles (``plan_ms_median``, ``baseline_ms_median``, their ``ratio``; the
 deciding MIQP's QPs solved and assignments, ``qps_solved_median`` and ``candidates_median``;
 every QP a plan solved, bounds' relaxations and the measured state's follow-up included,
@@ -16,9 +18,9 @@ built (``goal_plan_ms``, ``goal_physics_realtime_factor``).
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -105,20 +107,30 @@ def dense_solve(qp: ComQp) -> ComSolution:
     )
 
 
-def median_plan_s(planner: CrawlPlanner, state, goal) -> tuple[float, object]:
+def median_plan_s(planner: CrawlPlanner, state, goal, repeats: int) -> tuple[float, object]:
     pose = np.concatenate([state.base_pos, state.base_rpy])
     times, plan = [], None
-    for _ in range(REPEATS):
+    for _ in range(repeats):
         plan = planner.plan_cycle(pose, state.joints, state.base_lin_vel, state.feet, goal)
         times.append(plan.plan_s)
     return statistics.median(times), plan
 
 
-def main() -> None:
-    cfg = compose(sys.argv[1:])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--walks", type=int, default=len(PAIRS), help="the first N walks")
+    parser.add_argument("--repeats", type=int, default=REPEATS, help="plans per cycle")
+    parser.add_argument("overrides", nargs="*", help="config overrides, key=value")
+    args = parser.parse_args(argv)
+    if not (1 <= args.walks <= len(PAIRS)) or args.repeats < 1:
+        parser.error(
+            f"--walks={args.walks} --repeats={args.repeats}: expected 1 to {len(PAIRS)} walks "
+            "and at least 1 repeat"
+        )
+    cfg = compose(args.overrides)
     states, sim_s, physics_s = [], 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
-        for start, goal in PAIRS:
+        for start, goal in PAIRS[: args.walks]:
             result = walk_once(WalkOptions("cm", start, goal, False), cfg, Path(tmp))
             if result.status != "reached":
                 raise SystemExit(f"benchmark walk {start} -> {goal}: {result.status}")
@@ -130,8 +142,8 @@ def main() -> None:
     baseline = CrawlPlanner(cfg.planner, robot, cfg.sim.gravity, solve=dense_solve)
     ours, base, solved, candidates, qp_count = [], [], [], [], []
     for state, goal in states:
-        t_ours, plan = median_plan_s(planner, state, goal)
-        t_base, plan_base = median_plan_s(baseline, state, goal)
+        t_ours, plan = median_plan_s(planner, state, goal, args.repeats)
+        t_base, plan_base = median_plan_s(baseline, state, goal, args.repeats)
         if plan.candidate != plan_base.candidate:
             raise SystemExit(f"baseline chose {plan_base.candidate}, planner {plan.candidate}")
         ours.append(t_ours / ITERATIONS_PER_CYCLE)
@@ -142,7 +154,8 @@ def main() -> None:
     plan_ms, base_ms = 1e3 * statistics.median(ours), 1e3 * statistics.median(base)
     rtf = sim_s / physics_s
     print(
-        f"{len(states)} cycles from {len(PAIRS)} walks: planning {plan_ms:.2f} ms per iteration "
+        f"{len(states)} cycles from {args.walks} walk{'s' if args.walks > 1 else ''}: "
+        f"planning {plan_ms:.2f} ms per iteration "
         f"(dense rebuilt baseline {base_ms:.2f} ms); per cycle (medians) the deciding MIQP "
         f"solved {statistics.median(solved):g} of its {statistics.median(candidates):g} "
         f"assignments' QPs, {statistics.median(qp_count):g} QPs in all; "

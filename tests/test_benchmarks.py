@@ -183,3 +183,20 @@ def test_divider_times_the_fma_root_with_the_dividers_bits() -> None:
     run = _benchmark("divider.py", "--weights=100", "--no-check", timeout=120)
     assert run.returncode != 0
     assert "--weights=100: expected steps and passes >= 1" in run.stderr
+
+
+def test_planner_benchmark_counts_the_qps_a_plan_solves() -> None:
+    """One walk, one plan per cycle: the default MIQP's 12 assignments, and more QPs in all
+    than its enumeration solves (the bounds' relaxations and the measured state's follow-up)."""
+    run = _benchmark("planner.py", "--walks=1", "--repeats=1", timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["candidates_median"] == 12
+    assert 1 <= result["qps_solved_median"] <= 12
+    assert result["qp_count_median"] > result["qps_solved_median"]
+    ratio = result["baseline_ms_median"] / result["plan_ms_median"]
+    assert abs(result["ratio"] - ratio) < 0.01 * ratio
+    assert result["cycles"] >= 2 and result["physics_realtime_factor"] > 0
+    run = _benchmark("planner.py", "--walks=0", timeout=120)
+    assert run.returncode != 0
+    assert "--walks=0 --repeats=5: expected 1 to 3 walks" in run.stderr
