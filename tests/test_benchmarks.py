@@ -162,9 +162,9 @@ def test_silent_rows_counts_rows_of_zero_first_moments() -> None:
 @pytest.mark.skipif(not fused_adam.available(), reason=f"fused Adam: {fused_adam.status()}")
 def test_divider_times_the_fma_root_with_the_dividers_bits() -> None:
     """The square root on the FMA pipes equals vsqrtps both where its exact test accepts it
-    and where it falls back (for every v below 2^-102, where ulp(s) would be subnormal: the
-    bit patterns of [2^-103, 2^-101) hold both), and every share of it leaves the catch-up's
-    weights and moments as the divider's."""
+    and where it falls back (for every v below 2^-102, where s * ulp(s) is flushed to zero:
+    the bit patterns of [2^-103, 2^-101) hold both), and every share of it leaves the
+    catch-up's weights and moments as the divider's."""
     run = _benchmark(
         "divider.py", "--passes=3", "--weights=256", "--check-range=0c000000:0d000000", timeout=300
     )
