@@ -42,7 +42,9 @@ SOURCE = Path(__file__).with_name("divider.cc")
 N_WEIGHTS = 48 * 240  # Table 4's output kernel
 GROUP = 4  # vectors in registers at once (divider.cc's kGroup)
 VARIANTS = {"divider": 0, **{f"fma_{q}_of_4": q for q in range(1, GROUP + 1)}, "alone": -1}
-CONSTS = (1.0 - 0.9, 1.0 - 0.999, 1e-7)  # 1 - beta_1, 1 - beta_2, epsilon: Keras' Adam
+# 1 - beta_1, 1 - beta_2, epsilon: paperrepro.learning.model.ADAM_DEFAULTS (not imported:
+# that module imports Keras, which this benchmark of C++ loops does not need).
+CONSTS = (1.0 - 0.9, 1.0 - 0.999, 1e-7)
 NORMALS = (0x00800000, 0x7F800000)  # every positive normal float32
 
 
@@ -153,11 +155,11 @@ def main(argv: list[str] | None = None) -> None:
             result["same_bits"][name] = bool(same)
             line += f", same bits: {same}"
         print(line)
-    fma_vectors = {q: args.weights // 8 // GROUP * q * args.steps * args.passes for q in range(5)}
+    per_share = args.weights // 8 // GROUP * args.steps * args.passes  # vectors per share q
     result["ns_per_vector_step"] = {k: round(x, 4) for k, x in ns.items()}
     result["ratio"] = {k: round(x / ns["divider"], 4) for k, x in ns.items()}
     result["timed_fallbacks"] = {
-        name: round(timed["fallbacks"][name] / fma_vectors[q], 4)
+        name: round(timed["fallbacks"][name] / (per_share * q), 4)
         for name, q in VARIANTS.items()
         if q > 0
     }
