@@ -35,8 +35,9 @@ class XlaFloatMode {  // as mlp_epoch.cc's: FTZ and DAZ, round to nearest; the c
 
 // sqrt(v) correctly rounded on the FMA pipes where an exact test proves it, else vsqrtps
 // (counted in *fallbacks). s from rsqrt's estimate and two corrections; r = v - s*s is
-// then exact, and s is the rounded root when |r| <= s * ulp(s) with r > -s * ulp(s) and s
-// not a power of two.
+// then exact, and s is taken where -s * ulp(s) < r <= s * ulp(s) and s is not a power of
+// two (checked against vsqrtps for every positive normal float: paperrepro_divider_check).
+// Below v = 2^-102, s * ulp(s) is flushed to zero and every vector falls back.
 inline __m256 sqrt_fma(__m256 v, int64_t* fallbacks) {
   const __m256 y0 = _mm256_rsqrt_ps(v);
   const __m256 h = _mm256_mul_ps(_mm256_set1_ps(0.5f), y0);
