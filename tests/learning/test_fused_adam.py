@@ -372,6 +372,40 @@ def test_trainer_uses_the_kernel_where_available() -> None:
     assert st.EpochScan(model).fused is fused_adam.available()
 
 
+def test_host_copy_is_an_equal_writable_copy_on_a_cache_line() -> None:
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(0)
+    for x in (
+        rng.normal(size=(4, 48, 240)).astype("float32"),
+        jnp.asarray(rng.normal(size=(3, 16)).astype("float32")),  # a Keras variable's value
+        np.asarray(5000, dtype=np.int64),  # Adam's iterations
+    ):
+        for _ in range(8):  # numpy's own start varies from array to array
+            copy = fused_adam.host_copy(x)
+            assert copy.ctypes.data % fused_adam.LINE == 0
+            assert copy.dtype == np.asarray(x).dtype and copy.shape == np.shape(x)
+            assert copy.flags.c_contiguous and copy.flags.writeable
+            assert np.array_equal(copy, np.asarray(x))
+            assert not np.shares_memory(copy, np.asarray(x))
+
+
+@needs_kernel
+def test_trainer_hands_the_kernel_line_aligned_state(monkeypatch) -> None:
+    real, starts = fused_adam.mlp_epoch, []
+
+    def spy(consts, reduction, alpha, X, Y, rows, layers):
+        starts.extend(x.ctypes.data % fused_adam.LINE for layer in layers for x in layer)
+        return real(consts, reduction, alpha, X, Y, rows, layers)
+
+    monkeypatch.setattr(fused_adam, "mlp_epoch", spy)
+    X, Y = cycles()
+    model = st.compile_stacked(st.initial_stacked(range(3)), 0.001, 8)
+    rows = st.epoch_rows(np.tile(np.arange(8), (3, 1)), np.tile(np.arange(8), (2, 3, 1)))
+    st.fit_rows(model, X, Y, rows, 8)  # two epochs, three layers
+    assert len(starts) == 2 * 3 * fused_adam.PER_LAYER and not any(starts)
+
+
 @pytest.mark.parametrize(
     "optimizer",
     [

@@ -47,6 +47,7 @@ PER_LAYER = 6  # arrays per layer: w, m, v, b, mb, vb
 FLAGS = ("-O3", "-mavx2", "-mfma", "-ffp-contract=off", "-fno-math-errno", "-std=c++17")
 SWITCH = "PAPERREPRO_FUSED_ADAM"  # "0": the scan of Keras' step, not the fused kernel
 BUILD_SECONDS = 300
+LINE = 64  # bytes in a cache line: where host_copy starts its arrays
 
 _state: dict[str, object] = {}  # "reason": why not (None: loaded); "epoch": the function
 
@@ -197,6 +198,20 @@ def describe() -> str:
     )
 
 
+def host_copy(x) -> np.ndarray:
+    """A writable C-contiguous copy of ``x`` (its dtype) whose data starts on a cache line.
+
+    numpy starts its arrays at any multiple of 16 bytes, so half of the kernel's 32-byte loads
+    and stores of such an array span two cache lines; from line-aligned arrays the trainer's
+    epoch is about 2% faster, with the same bits (docs/training-speed.md)."""
+    a = np.asarray(x)
+    raw = np.empty(a.nbytes + LINE, dtype=np.uint8)
+    start = -raw.ctypes.data % LINE
+    out = raw[start : start + a.nbytes].view(a.dtype).reshape(a.shape)
+    out[...] = a
+    return out
+
+
 def _array(name: str, x, dtype: str, shape: tuple[int, ...], writable: bool = False):
     if not (
         isinstance(x, np.ndarray)
@@ -272,6 +287,7 @@ __all__ = [
     "build",
     "cache_dir",
     "describe",
+    "host_copy",
     "kernel_from",
     "load",
     "mlp_epoch",

@@ -607,8 +607,8 @@ class EpochScan:
         X = np.ascontiguousarray(X, dtype=np.float32)
         Y = np.ascontiguousarray(Y, dtype=np.float32)
         rows = np.ascontiguousarray(rows, dtype=np.int32)
-        trainable = [np.array(v.value) for v in model.trainable_variables]
-        optimizer = [np.array(v.value) for v in opt.variables]
+        trainable = [fused_adam.host_copy(v.value) for v in model.trainable_variables]
+        optimizer = [fused_adam.host_copy(v.value) for v in opt.variables]
         constants = (1 - opt.beta_1, 1 - opt.beta_2, opt.epsilon, OUTPUT_GRADIENT_SCALE)
         consts = np.array([*constants, np.float32(1) / OUTPUTS], dtype=np.float32)
 
