@@ -21,8 +21,10 @@ reported as its median in ns per vector (eight weights) and step, with its ratio
 normal float32 (about 6 s here), or for the bit patterns in ``--check-range=LO:HI`` (hex).
 
 Last stdout line: JSON with ``ns_per_vector_step`` and ``ratio`` per variant, ``same_bits``,
-``timed_fallbacks`` (the share of the FMA root's vectors sent to ``vsqrtps`` while timed),
-and the check's ``check_patterns``, ``check_mismatches`` and ``check_fallback_share``.
+``divider_changed`` (the share of each of w, m and v that the divider's steps changed, so
+that equal bits cannot come from a loop that does nothing), ``timed_fallbacks`` (the share
+of the FMA root's vectors sent to ``vsqrtps`` while timed), and the check's
+``check_patterns``, ``check_mismatches`` and ``check_fallback_share``.
 """
 
 from __future__ import annotations
@@ -155,6 +157,12 @@ def main(argv: list[str] | None = None) -> None:
             result["same_bits"][name] = bool(same)
             line += f", same bits: {same}"
         print(line)
+    # Equal bits mean something only if the catch-up moved the state: the share of each of
+    # w, m and v that the divider's steps changed.
+    start = np.concatenate(state(args.weights, args.steps)[:3]).view("u4").reshape(3, -1)
+    moved = base.view("u4").reshape(3, -1) != start
+    changed = zip("wmv", moved.mean(axis=1), strict=True)
+    result["divider_changed"] = {k: round(float(x), 4) for k, x in changed}
     per_share = args.weights // 8 // GROUP * args.steps * args.passes  # vectors per share q
     result["ns_per_vector_step"] = {k: round(x, 4) for k, x in ns.items()}
     result["ratio"] = {k: round(x / ns["divider"], 4) for k, x in ns.items()}

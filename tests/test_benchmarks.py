@@ -175,6 +175,10 @@ def test_divider_times_the_fma_root_with_the_dividers_bits() -> None:
     assert 0 < result["check_fallback_share"] < 1
     assert set(result["same_bits"]) == {f"fma_{q}_of_4" for q in range(1, 5)}
     assert all(result["same_bits"].values())
+    # ... and the steps moved the state they agree on: every first and second moment decays,
+    # and most weights move by at least an ulp.
+    assert result["divider_changed"]["m"] == result["divider_changed"]["v"] == 1.0
+    assert result["divider_changed"]["w"] > 0.5
     ns = result["ns_per_vector_step"]
     assert all(x > 0 for x in ns.values())
     for name, ratio in result["ratio"].items():
