@@ -61,6 +61,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("a", nargs="?", default="HEAD", help="version A (default HEAD)")
     parser.add_argument("b", nargs="?", default=WORKTREE, help=f"version B (default {WORKTREE})")
+    for v in ("a", "b"):
+        parser.add_argument(
+            f"--{v}-isa",
+            choices=("avx2", "avx512"),
+            default=None,
+            help=f"instruction set of version {v.upper()}'s build (default: the CPU's widest)",
+        )
     parser.add_argument("--rounds", type=int, default=8, help="rounds of A then B")
     parser.add_argument("--epochs", type=int, default=3, help="timed epochs per version a round")
     parser.add_argument("--steps", type=int, default=None, help="steps per epoch (default 1881)")
@@ -82,14 +89,15 @@ def main() -> None:
     versions = (args.a, args.b)  # by position: A and B may name the same version
     with tempfile.TemporaryDirectory(prefix="kernel_ab") as tmp:
         sources = [source(v, Path(tmp)) for v in versions]
-        for path in sources:  # built before the first round
-            fused_adam.build(source=path)
+        isas = (args.a_isa, args.b_isa)
+        for path, chosen in zip(sources, isas, strict=True):  # built before the first round
+            fused_adam.build(source=path, instruction_set=chosen)
         times: tuple[list[float], list[float]] = ([], [])
         digests: tuple[set[str], set[str]] = (set(), set())
         ratios = []
         for r in range(args.rounds):
             for i in (0, 1):
-                with fused_adam.kernel_from(sources[i]):
+                with fused_adam.kernel_from(sources[i], isas[i]):
                     timed = train_step.time_stacked(4, steps, args.epochs)
                 times[i].append(timed["us_per_member_step"])
                 digests[i].add(timed["digest"])
@@ -111,6 +119,8 @@ def main() -> None:
         "benchmark": "kernel_ab",
         "a": args.a,
         "b": args.b,
+        "a_isa": args.a_isa or fused_adam.isa(),
+        "b_isa": args.b_isa or fused_adam.isa(),
         "a_us_per_member_step": round(a_us, 3),
         "b_us_per_member_step": round(b_us, 3),
         "ratio": round(ratio, 4),

@@ -196,6 +196,51 @@ def test_rows_silent_but_for_one_value_give_nan_where_keras_does(trap: str) -> N
         assert a[~nan].tobytes() == b[~nan].tobytes(), f"variable {i} differs"
 
 
+needs_avx512 = pytest.mark.skipif(
+    not fused_adam.ISA_CPU["avx512"] <= fused_adam.cpu_flags(),
+    reason="the CPU lacks AVX-512F or AVX-512DQ: only the AVX2 build runs here",
+)
+
+
+@needs_kernel
+@needs_avx512
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(members=4),
+        dict(members=3, epochs=2, extreme=True),
+        dict(members=2, epochs=2, zero=True),
+        dict(members=2, epochs=2, steps=40, silent=True),
+    ],
+    ids=["plain", "extreme", "zero", "silent"],
+)
+def test_avx512_build_gives_the_avx2_builds_bits(case: dict) -> None:
+    # The default build on this CPU is AVX-512's (the tests above hold it to Keras' bits);
+    # the AVX2 build, which CPUs without AVX-512 run, must give the same bits.
+    assert fused_adam.isa() == "avx512"
+    runs = {}
+    for chosen in fused_adam.ISA_FLAGS:
+        with fused_adam.kernel_from(instruction_set=chosen):
+            runs[chosen] = train(fused=True, **case)
+    for i, (a, b) in enumerate(zip(runs["avx2"], runs["avx512"], strict=True)):
+        assert a == b, f"variable {i} differs"
+
+
+def test_instruction_set_follows_the_cpu_and_the_switch(monkeypatch) -> None:
+    avx2 = frozenset({"avx2", "fma"})
+    monkeypatch.delenv(fused_adam.ISA_SWITCH, raising=False)
+    assert fused_adam.isa(avx2) == "avx2"
+    assert fused_adam.isa(avx2 | {"avx512f"}) == "avx2"  # AVX-512DQ too, for its extracts
+    assert fused_adam.isa(avx2 | {"avx512f", "avx512dq"}) == "avx512"
+    monkeypatch.setenv(fused_adam.ISA_SWITCH, "avx2")
+    assert fused_adam.isa(avx2 | {"avx512f", "avx512dq"}) == "avx2"
+    monkeypatch.setenv(fused_adam.ISA_SWITCH, "sse")
+    with pytest.raises(ValueError, match=r"PAPERREPRO_KERNEL_ISA='sse': expected one of avx2, av"):
+        fused_adam.isa()
+    with pytest.raises(ValueError, match=r"instruction set 'neon': expected one of avx2, avx512"):
+        fused_adam.build(instruction_set="neon")
+
+
 UNITS = ((4, 16), (16, 48), (48, 240))  # Table 4's layers (n_in, n_out)
 CONSTS = np.array(
     [0.1, 0.001, 1e-7, st.OUTPUT_GRADIENT_SCALE, np.float32(1) / np.float32(240)], "float32"

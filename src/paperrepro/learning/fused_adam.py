@@ -45,7 +45,12 @@ SYMBOL = "paperrepro_mlp_epoch"  # the C function the library exports
 PER_LAYER = 6  # arrays per layer: w, m, v, b, mb, vb
 # AVX2 and FMA intrinsics; no contraction but the FMAs the source writes, no errno for sqrt.
 FLAGS = ("-O3", "-mavx2", "-mfma", "-ffp-contract=off", "-fno-math-errno", "-std=c++17")
+# Each instruction set's flags on top of FLAGS, and the CPU flags it needs. With AVX-512 the
+# output layer's update runs sixteen weights at a time: the same operations, the same bits.
+ISA_FLAGS = {"avx2": (), "avx512": ("-mavx512f", "-mavx512dq")}
+ISA_CPU = {"avx2": REQUIRED_FLAGS, "avx512": REQUIRED_FLAGS | {"avx512f", "avx512dq"}}
 SWITCH = "PAPERREPRO_FUSED_ADAM"  # "0": the scan of Keras' step, not the fused kernel
+ISA_SWITCH = "PAPERREPRO_KERNEL_ISA"  # "avx2" or "avx512"; unset: the widest the CPU runs
 BUILD_SECONDS = 300
 LINE = 64  # bytes in a cache line: where host_copy starts its arrays
 
@@ -81,17 +86,38 @@ def _compiler_version(compiler: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else ""
 
 
+def isa(flags: frozenset[str] | None = None) -> str:
+    """The instruction set the kernel is built for: ``$PAPERREPRO_KERNEL_ISA`` if set (``avx2``
+    or ``avx512``), else ``avx512`` where the CPU (``flags``, default this one's) has AVX-512F
+    and AVX-512DQ, else ``avx2``."""
+    chosen = os.environ.get(ISA_SWITCH, "")
+    if chosen:
+        if chosen not in ISA_FLAGS:
+            raise ValueError(
+                f"{ISA_SWITCH}={chosen!r}: expected one of {', '.join(ISA_FLAGS)} (or unset)"
+            )
+        return chosen
+    return "avx512" if ISA_CPU["avx512"] <= (cpu_flags() if flags is None else flags) else "avx2"
+
+
 def build(
-    directory: str | os.PathLike[str] | None = None, source: str | os.PathLike[str] = SOURCE
+    directory: str | os.PathLike[str] | None = None,
+    source: str | os.PathLike[str] = SOURCE,
+    instruction_set: str | None = None,
 ) -> Path:
     """The compiled kernel (built if missing) in ``directory`` (default :func:`cache_dir`);
-    ``source`` another version of ``mlp_epoch.cc`` (``benchmarks/kernel_ab.py``)."""
+    ``source`` another version of ``mlp_epoch.cc`` (``benchmarks/kernel_ab.py``);
+    ``instruction_set`` one of :data:`ISA_FLAGS` (default :func:`isa`)."""
     source = Path(source)
+    chosen = instruction_set or isa()
+    if chosen not in ISA_FLAGS:
+        raise ValueError(f"instruction set {chosen!r}: expected one of {', '.join(ISA_FLAGS)}")
+    flags = (*FLAGS, *ISA_FLAGS[chosen])
     compiler = _compiler()
     digest = hashlib.sha256()
     for part in (
         source.read_bytes(),
-        " ".join(FLAGS).encode(),
+        " ".join(flags).encode(),
         _compiler_version(compiler).encode(),
     ):
         digest.update(part)
@@ -106,7 +132,7 @@ def build(
         os.close(fd)
     except OSError as exc:
         raise FusedAdamUnavailable(f"cannot write the kernel to {out_dir}: {exc}") from None
-    command = [compiler, *FLAGS, "-shared", "-fPIC", "-w"]
+    command = [compiler, *flags, "-shared", "-fPIC", "-w"]
     try:
         done = subprocess.run(
             [*command, str(source), "-o", tmp],
@@ -134,7 +160,7 @@ def _why_not() -> str | None:
         return f"{SWITCH}=0"
     if platform.machine().lower() not in {"x86_64", "amd64"}:
         return f"the kernel is x86-64 code, this machine is {platform.machine()}"
-    missing = sorted(REQUIRED_FLAGS - cpu_flags())
+    missing = sorted(ISA_CPU[isa()] - cpu_flags())
     if missing:
         return f"the CPU lacks {', '.join(missing)}"
     return None
@@ -153,15 +179,16 @@ def load(library: str | os.PathLike[str]):
 
 
 @contextlib.contextmanager
-def kernel_from(source: str | os.PathLike[str]):
+def kernel_from(source: str | os.PathLike[str] = SOURCE, instruction_set: str | None = None):
     """Within the block, the trainer's epochs run the kernel built from ``source`` (another
-    version of ``mlp_epoch.cc``, to time two versions in one process:
-    ``benchmarks/kernel_ab.py``); the loaded kernel is back after it."""
+    version of ``mlp_epoch.cc``) for ``instruction_set`` (default :func:`isa`), to time or
+    compare two builds in one process (``benchmarks/kernel_ab.py``); the loaded kernel is back
+    after it."""
     reason = status()
     if reason is not None:
         raise FusedAdamUnavailable(f"fused Adam not loaded: {reason}")
     saved = _state["epoch"]
-    _state["epoch"] = load(build(source=source))
+    _state["epoch"] = load(build(source=source, instruction_set=instruction_set))
     try:
         yield
     finally:
@@ -191,7 +218,7 @@ def describe() -> str:
     """One line for a job's log: which training step the trainer runs."""
     reason = status()
     if reason is None:
-        return f"Training step: fused kernel ({SOURCE.name}), a whole epoch per call"
+        return f"Training step: fused kernel ({SOURCE.name}, {isa()}), a whole epoch per call"
     return (
         "Training step: Keras' stateless_call and stateless_apply "
         f"(fused kernel unavailable: {reason})"
@@ -288,6 +315,7 @@ __all__ = [
     "cache_dir",
     "describe",
     "host_copy",
+    "isa",
     "kernel_from",
     "load",
     "mlp_epoch",

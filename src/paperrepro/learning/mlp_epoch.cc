@@ -133,9 +133,92 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
   }
 }
 
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+// rows_step_'s loop sixteen weights of a row at a time (n a multiple of 16), for a build with
+// AVX-512 (fused_adam.flags): the same operations per weight, so the same bits, and on a CPU
+// with 512-bit units half the divider's passes. The backward product keeps its eight lanes
+// (lane l sums o = l mod 8 in o's order): a chunk's two halves go into the row's sum one
+// after the other.
+// moments8, sixteen at a time.
+inline void moments16(__m512 ai16, __m512 d16, __m512 m0, __m512 v0, __m512 c1, __m512 c2,
+                      __m512& mi, __m512& vi) {
+  const __m512 g = _mm512_mul_ps(ai16, d16);
+  mi = _mm512_fmadd_ps(_mm512_fmsub_ps(ai16, d16, m0), c1, m0);
+  vi = _mm512_fmadd_ps(_mm512_fmsub_ps(g, g, v0), c2, v0);
+}
+
+template <bool kBackward>
+inline void row_chunk16(float* w, float* m, float* v, int64_t x, const float* ai, __m512 d16,
+                        __m256 dlo, __m256 dhi, __m256& acc, __m512 c1, __m512 c2,
+                        __m512 alpha, __m512 eps, __m512& wild) {
+  const __m512 w0 = _mm512_loadu_ps(w + x), m0 = _mm512_loadu_ps(m + x),
+               v0 = _mm512_loadu_ps(v + x);
+  if (kBackward) {
+    acc = _mm256_fmadd_ps(_mm512_castps512_ps256(w0), dlo, acc);
+    acc = _mm256_fmadd_ps(_mm512_extractf32x8_ps(w0, 1), dhi, acc);
+  }
+  __m512 mi, vi;
+  moments16(_mm512_set1_ps(*ai), d16, m0, v0, c1, c2, mi, vi);
+  const __m512 wi = _mm512_sub_ps(
+      w0, _mm512_div_ps(_mm512_mul_ps(mi, alpha), _mm512_add_ps(_mm512_sqrt_ps(vi), eps)));
+  wild = _mm512_add_ps(wild, wi);
+  _mm512_storeu_ps(w + x, wi);
+  _mm512_storeu_ps(m + x, mi);
+  _mm512_storeu_ps(v + x, vi);
+}
+
+template <int R, bool kBackward, int N>
+void rows_step16_(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
+                  const Adam s) {
+  const __m512 c1 = _mm512_set1_ps(s.c1), c2 = _mm512_set1_ps(s.c2);
+  const __m512 alpha = _mm512_set1_ps(s.alpha), eps = _mm512_set1_ps(s.eps);
+  const int64_t n = N;
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+  __m512 wild = _mm512_setzero_ps();
+  const float* ai = a + i0;
+  float* w = L.w + i0 * n;
+  float* m = L.m + i0 * n;
+  float* v = L.v + i0 * n;
+  for (int64_t o = 0; o < n; o += 16) {
+    const __m512 d16 = _mm512_loadu_ps(d + o);
+    const __m256 dlo = _mm256_loadu_ps(d + o), dhi = _mm256_loadu_ps(d + o + 8);
+    row_chunk16<kBackward>(w, m, v, o, ai, d16, dlo, dhi, acc0, c1, c2, alpha, eps, wild);
+    if (R > 1)
+      row_chunk16<kBackward>(w, m, v, n + o, ai + 1, d16, dlo, dhi, acc1, c1, c2, alpha, eps,
+                             wild);
+    if (R > 2)
+      row_chunk16<kBackward>(w, m, v, 2 * n + o, ai + 2, d16, dlo, dhi, acc2, c1, c2, alpha,
+                             eps, wild);
+    if (R > 3)
+      row_chunk16<kBackward>(w, m, v, 3 * n + o, ai + 3, d16, dlo, dhi, acc3, c1, c2, alpha,
+                             eps, wild);
+  }
+  const __m512 abs = _mm512_castsi512_ps(_mm512_set1_epi32(0x7fffffff));
+  const uint8_t finite = uint8_t(
+      _mm512_cmp_ps_mask(_mm512_and_ps(wild, abs), _mm512_set1_ps(3.40282347e38f), _CMP_LE_OQ) ==
+      0xffff);
+  for (int r = 0; r < R; ++r) L.finite[i0 + r] = finite;
+  if (kBackward) {
+    delta[i0] = pairwise8(acc0);
+    if (R > 1) delta[i0 + 1] = pairwise8(acc1);
+    if (R > 2) delta[i0 + 2] = pairwise8(acc2);
+    if (R > 3) delta[i0 + 3] = pairwise8(acc3);
+  }
+}
+#endif
+
 template <int R, int N>
 void rows_step_n(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
                  const Adam& s) {
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+  if (N > 0 && N % 16 == 0) {
+    if (delta != nullptr)
+      rows_step16_<R, true, N>(L, i0, a, d, delta, s);
+    else
+      rows_step16_<R, false, N>(L, i0, a, d, delta, s);
+    return;
+  }
+#endif
   if (delta != nullptr)
     rows_step_<R, true, N>(L, i0, a, d, delta, s);
   else
@@ -344,6 +427,27 @@ void forward_block(const LayerState& L, const float* a, const int32_t* used, int
   for (int c = 0; c < NC; ++c) _mm256_storeu_ps(z + o0 + 8 * c, acc[c]);
 }
 
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+// forward_block with NC chains of sixteen outputs (AVX-512): each output's sum the same.
+template <int NC>
+void forward_block16(const LayerState& L, const float* a, const int32_t* used, int64_t n,
+                     int64_t o0, float* z) {
+  __m512 acc[NC];
+#pragma GCC unroll 8
+  for (int c = 0; c < NC; ++c) acc[c] = _mm512_setzero_ps();
+  for (int64_t k = 0; k < n; ++k) {
+    const int64_t i = used[k];
+    const float* row = L.w + i * L.n_out + o0;
+    const __m512 ai = _mm512_set1_ps(a[i]);
+#pragma GCC unroll 8
+    for (int c = 0; c < NC; ++c)
+      acc[c] = _mm512_fmadd_ps(_mm512_loadu_ps(row + 16 * c), ai, acc[c]);
+  }
+#pragma GCC unroll 8
+  for (int c = 0; c < NC; ++c) _mm512_storeu_ps(z + o0 + 16 * c, acc[c]);
+}
+#endif
+
 // z = w^T a for a layer of n_out = 8 * chunks outputs, without the rows whose input is zero
 // and whose weights are all finite (L.finite): such a row's term fma(w, 0, z) = z + (+-0) is
 // z, but where z is -0 and the product +0 (it gives +0). A partial sum is -0 only where a negative
@@ -360,6 +464,20 @@ void forward(const LayerState& L, const float* a, float* z, int32_t* used, bool 
     n += !(L.finite[i] && a[i] == 0.0f);
   }
   int64_t o = 0;
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+  for (; o + 128 <= L.n_out; o += 128) forward_block16<8>(L, a, used, n, o, z);
+  switch ((L.n_out - o) / 16) {
+    case 7: forward_block16<7>(L, a, used, n, o, z); break;
+    case 6: forward_block16<6>(L, a, used, n, o, z); break;
+    case 5: forward_block16<5>(L, a, used, n, o, z); break;
+    case 4: forward_block16<4>(L, a, used, n, o, z); break;
+    case 3: forward_block16<3>(L, a, used, n, o, z); break;
+    case 2: forward_block16<2>(L, a, used, n, o, z); break;
+    case 1: forward_block16<1>(L, a, used, n, o, z); break;
+    default: break;
+  }
+  o += (L.n_out - o) / 16 * 16;
+#endif
   for (; o + 64 <= L.n_out; o += 64) forward_block<8>(L, a, used, n, o, z);
   switch ((L.n_out - o) / 8) {
     case 7: forward_block<7>(L, a, used, n, o, z); break;
