@@ -78,8 +78,7 @@ def snakemake_cli():
 
 
 # The fused kernel's first moment, once rounded (one FMA), as Keras' XLA program computes it.
-FIRST_MOMENT = "mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);"
-FIRST_MOMENT_16 = "mi = _mm512_fmadd_ps(_mm512_fmsub_ps(ai16, d16, m0), c1, m0);"  # AVX-512's
+FIRST_MOMENT = "mi = V::fmadd(V::fmsub(ai, d, m0), c1, m0);"  # eight or sixteen at a time
 
 
 @pytest.fixture
@@ -87,17 +86,10 @@ def moved_kernel(tmp_path: Path) -> Path:
     """A copy of the fused kernel's source whose first moment is rounded twice (a multiply,
     then an add): code that builds and runs but no longer gives Keras' bits."""
     text = (REPO / "src" / "paperrepro" / "learning" / "mlp_epoch.cc").read_text()
-    for moment in (FIRST_MOMENT, FIRST_MOMENT_16):
-        assert moment in text, "the kernel's first moment is no longer one FMA"
+    assert FIRST_MOMENT in text, "the kernel's first moment is no longer one FMA"
     moved = tmp_path / "moved.cc"
     moved.write_text(
-        text.replace(
-            FIRST_MOMENT,
-            "mi = _mm256_add_ps(_mm256_mul_ps(_mm256_fmsub_ps(ai8, d8, m0), c18), m0);",
-        ).replace(
-            FIRST_MOMENT_16,
-            "mi = _mm512_add_ps(_mm512_mul_ps(_mm512_fmsub_ps(ai16, d16, m0), c1), m0);",
-        )
+        text.replace(FIRST_MOMENT, "mi = V::add(V::mul(V::fmsub(ai, d, m0), c1), m0);")
     )
     return moved
 

@@ -18,7 +18,10 @@ XLA program to trace or compile per job, no copy of the state per epoch.
 The kernel is compiled on first use by the system's C++ compiler (``$CXX``, else ``c++``)
 into ``$XDG_CACHE_HOME/paperrepro`` (``~/.cache/paperrepro``), named by a hash of its
 source, flags and compiler, and written under a temporary name then renamed, so that jobs
-starting together do not read a half-written library. Where it cannot be had (no compiler,
+starting together do not read a half-written library. Where the CPU has AVX-512F and
+AVX-512DQ it is built with them (:func:`isa`; ``PAPERREPRO_KERNEL_ISA=avx2`` for the AVX2
+build anyway): the same bits as the AVX2 build, and on a CPU whose divider takes sixteen
+floats at once about 0.64 of its time. Where it cannot be had (no compiler,
 a compiler error, a CPU without AVX2 and FMA, not x86-64, or ``PAPERREPRO_FUSED_ADAM=0``),
 :func:`status` says why and the trainer runs Keras' own ``stateless_apply`` instead: the
 same bits, slower.

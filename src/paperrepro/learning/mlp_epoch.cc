@@ -24,6 +24,11 @@
 // step updates their second moments alone, with the same bits. The forward pass leaves out
 // every row of zero input (a ReLU unit off for the sample) whose weights are finite, with the
 // same bits (forward).
+//
+// fused_adam builds it with AVX2 and FMA, or, where the CPU has AVX-512F and AVX-512DQ, with
+// those too (PAPERREPRO_AVX512 below): then the output layer's update (rows_step_<F16>) and the
+// forward pass (forward_block<F16>) take sixteen floats at a time, the same operations on each
+// value, so the same bits, in 0.64 of the time on a CPU whose divider is 512 bits wide.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -37,11 +42,83 @@ struct Adam {
   float alpha, c1, c2, eps;  // alpha, 1 - beta_1, 1 - beta_2, epsilon
 };
 
+// The kernel's vectors: eight floats (AVX2) and, in a build with AVX-512, sixteen. Every
+// operation is the same IEEE operation on each lane, so the two give the same bits.
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+#define PAPERREPRO_AVX512 1
+#endif
+
+// Each lane all ones where x is finite, else zero.
+inline __m256 finite8(__m256 x) {
+  const __m256 abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  return _mm256_cmp_ps(_mm256_and_ps(x, abs), _mm256_set1_ps(3.40282347e38f), _CMP_LE_OQ);
+}
+
+struct F8 {
+  using T = __m256;
+  static constexpr int kLanes = 8;
+  static T zero() { return _mm256_setzero_ps(); }
+  static T set1(float x) { return _mm256_set1_ps(x); }
+  static T broadcast(const float* p) { return _mm256_broadcast_ss(p); }
+  static T load(const float* p) { return _mm256_loadu_ps(p); }
+  static void store(float* p, T x) { _mm256_storeu_ps(p, x); }
+  static T add(T a, T b) { return _mm256_add_ps(a, b); }
+  static T sub(T a, T b) { return _mm256_sub_ps(a, b); }
+  static T mul(T a, T b) { return _mm256_mul_ps(a, b); }
+  static T div(T a, T b) { return _mm256_div_ps(a, b); }
+  static T sqrt(T a) { return _mm256_sqrt_ps(a); }
+  static T fmadd(T a, T b, T c) { return _mm256_fmadd_ps(a, b, c); }
+  static T fmsub(T a, T b, T c) { return _mm256_fmsub_ps(a, b, c); }
+  static bool finite(T x) { return _mm256_movemask_ps(finite8(x)) == 0xff; }
+  // A chunk of a layer's bias gradient, and its eight-lane parts for the backward product.
+  struct Grad {
+    T d;
+  };
+  static Grad grad(const float* p) { return {load(p)}; }
+  // acc + w * d in eight lanes, lane l taking the chunk's o = l mod 8 in o's order.
+  static __m256 backward(T w, const Grad& g, __m256 acc) { return _mm256_fmadd_ps(w, g.d, acc); }
+};
+
+#ifdef PAPERREPRO_AVX512
+struct F16 {
+  using T = __m512;
+  static constexpr int kLanes = 16;
+  static T zero() { return _mm512_setzero_ps(); }
+  static T set1(float x) { return _mm512_set1_ps(x); }
+  static T broadcast(const float* p) { return _mm512_set1_ps(*p); }
+  static T load(const float* p) { return _mm512_loadu_ps(p); }
+  static void store(float* p, T x) { _mm512_storeu_ps(p, x); }
+  static T add(T a, T b) { return _mm512_add_ps(a, b); }
+  static T sub(T a, T b) { return _mm512_sub_ps(a, b); }
+  static T mul(T a, T b) { return _mm512_mul_ps(a, b); }
+  static T div(T a, T b) { return _mm512_div_ps(a, b); }
+  static T sqrt(T a) { return _mm512_sqrt_ps(a); }
+  static T fmadd(T a, T b, T c) { return _mm512_fmadd_ps(a, b, c); }
+  static T fmsub(T a, T b, T c) { return _mm512_fmsub_ps(a, b, c); }
+  static bool finite(T x) {
+    const __m512 abs = _mm512_castsi512_ps(_mm512_set1_epi32(0x7fffffff));
+    return _mm512_cmp_ps_mask(_mm512_and_ps(x, abs), _mm512_set1_ps(3.40282347e38f),
+                              _CMP_LE_OQ) == 0xffff;
+  }
+  struct Grad {
+    T d;
+    __m256 lo, hi;
+  };
+  static Grad grad(const float* p) { return {load(p), _mm256_loadu_ps(p), _mm256_loadu_ps(p + 8)}; }
+  // The chunk's two halves into the eight lanes one after the other: o's order.
+  static __m256 backward(T w, const Grad& g, __m256 acc) {
+    acc = _mm256_fmadd_ps(_mm512_castps512_ps256(w), g.lo, acc);
+    return _mm256_fmadd_ps(_mm512_extractf32x8_ps(w, 1), g.hi, acc);
+  }
+};
+#endif
+
 // Keras' weight update, w - (m * alpha) / (sqrt(v) + epsilon), from alpha and epsilon in
 // registers.
-inline __m256 weight8(__m256 w, __m256 m, __m256 v, __m256 alpha8, __m256 eps8) {
-  return _mm256_sub_ps(w, _mm256_div_ps(_mm256_mul_ps(m, alpha8),
-                                        _mm256_add_ps(_mm256_sqrt_ps(v), eps8)));
+template <class V>
+inline typename V::T weight(typename V::T w, typename V::T m, typename V::T v,
+                            typename V::T alpha, typename V::T eps) {
+  return V::sub(w, V::div(V::mul(m, alpha), V::add(V::sqrt(v), eps)));
 }
 
 struct LayerState {
@@ -60,70 +137,67 @@ inline float pairwise8(__m256 acc) {
   return _mm_cvtss_f32(s) + 0.0f;
 }
 
-// Each lane all ones where x is finite, else zero.
-inline __m256 finite8(__m256 x) {
-  const __m256 abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
-  return _mm256_cmp_ps(_mm256_and_ps(x, abs), _mm256_set1_ps(3.40282347e38f), _CMP_LE_OQ);
-}
-
 // A kernel's new moments from its gradient's factors, as XLA computes them (see the top).
-inline void moments8(__m256 ai8, __m256 d8, __m256 m0, __m256 v0, __m256 c18, __m256 c28,
-                     __m256& mi, __m256& vi) {
-  const __m256 g = _mm256_mul_ps(ai8, d8);
-  mi = _mm256_fmadd_ps(_mm256_fmsub_ps(ai8, d8, m0), c18, m0);
-  vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
+template <class V>
+inline void moments(typename V::T ai, typename V::T d, typename V::T m0, typename V::T v0,
+                    typename V::T c1, typename V::T c2, typename V::T& mi, typename V::T& vi) {
+  const typename V::T g = V::mul(ai, d);
+  mi = V::fmadd(V::fmsub(ai, d, m0), c1, m0);
+  vi = V::fmadd(V::fmsub(g, g, v0), c2, v0);
 }
 
-// One row's eight weights at offset x of w, m and v: Adam's update, and with kBackward the
-// backward product's FMA into acc (from the weights before the update).
-template <bool kBackward>
-inline void row_chunk(float* w, float* m, float* v, int64_t x, const float* ai, __m256 d8,
-                      __m256& acc, __m256 c18, __m256 c28, __m256 alpha8, __m256 eps8,
-                      __m256& wild) {
-  const __m256 w0 = _mm256_loadu_ps(w + x), m0 = _mm256_loadu_ps(m + x),
-               v0 = _mm256_loadu_ps(v + x);
-  if (kBackward) acc = _mm256_fmadd_ps(w0, d8, acc);
-  __m256 mi, vi;
-  moments8(_mm256_broadcast_ss(ai), d8, m0, v0, c18, c28, mi, vi);
-  const __m256 wi = weight8(w0, mi, vi, alpha8, eps8);
-  wild = _mm256_add_ps(wild, wi);  // an inf or NaN carries into the sum (so does an overflow)
-  _mm256_storeu_ps(w + x, wi);
-  _mm256_storeu_ps(m + x, mi);
-  _mm256_storeu_ps(v + x, vi);
+// One row's V::kLanes weights at offset x of w, m and v: Adam's update, and with kBackward
+// the backward product's FMAs into acc (from the weights before the update).
+template <class V, bool kBackward>
+inline void row_chunk(float* w, float* m, float* v, int64_t x, const float* ai,
+                      const typename V::Grad& g, __m256& acc, typename V::T c1,
+                      typename V::T c2, typename V::T alpha, typename V::T eps,
+                      typename V::T& wild) {
+  using T = typename V::T;
+  const T w0 = V::load(w + x), m0 = V::load(m + x), v0 = V::load(v + x);
+  if (kBackward) acc = V::backward(w0, g, acc);
+  T mi, vi;
+  moments<V>(V::broadcast(ai), g.d, m0, v0, c1, c2, mi, vi);
+  const T wi = weight<V>(w0, mi, vi, alpha, eps);
+  wild = V::add(wild, wi);  // an inf or NaN carries into the sum (so does an overflow)
+  V::store(w + x, wi);
+  V::store(m + x, mi);
+  V::store(v + x, vi);
 }
 
-// Rows i0 .. i0 + R - 1 of one member's kernel (n_out a multiple of 8): Adam's update from
-// the gradient's factors a (the layer's input) and d (its bias gradient); with delta (not
+// Rows i0 .. i0 + R - 1 of one member's kernel (n_out a multiple of V::kLanes): Adam's update
+// from the gradient's factors a (the layer's input) and d (its bias gradient); with delta (not
 // null), first each row's backward product delta[i] = sum_o w[i, o] * d[o] from its weights
 // before the update, as XLA's row-major GEMV sums it (its tiles have eight rows; each row's
 // sum is the same four at a time): eight lanes of FMAs over o, then their pairwise sum. The
 // backward's FMAs ride in the update's loop, which waits on the divider. Rows are
 // independent, so any grouping gives the same bits.
-template <int R, bool kBackward, int N>
+template <class V, int R, bool kBackward, int N>
 void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
                 const Adam s) {
+  using T = typename V::T;
   // Adam's constants by value, in registers: the loop's stores cannot alias them.
-  const __m256 c18 = _mm256_set1_ps(s.c1), c28 = _mm256_set1_ps(s.c2);
-  const __m256 alpha8 = _mm256_set1_ps(s.alpha), eps8 = _mm256_set1_ps(s.eps);
+  const T c1 = V::set1(s.c1), c2 = V::set1(s.c2);
+  const T alpha = V::set1(s.alpha), eps = V::set1(s.eps);
   const int64_t n = N > 0 ? N : L.n_out;
   // One named sum per row: an array of them is kept in memory, a store per step and row.
-  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0, wild = acc0;
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+  T wild = V::zero();
   const float* ai = a + i0;  // broadcast from memory in the loop: registers for the sums
   float* w = L.w + i0 * n;
   float* m = L.m + i0 * n;
   float* v = L.v + i0 * n;
-  for (int64_t o = 0; o < n; o += 8) {
-    const __m256 d8 = _mm256_loadu_ps(d + o);
-    row_chunk<kBackward>(w, m, v, o, ai, d8, acc0, c18, c28, alpha8, eps8, wild);
-    if (R > 1)
-      row_chunk<kBackward>(w, m, v, n + o, ai + 1, d8, acc1, c18, c28, alpha8, eps8, wild);
+  for (int64_t o = 0; o < n; o += V::kLanes) {
+    const typename V::Grad g = V::grad(d + o);
+    row_chunk<V, kBackward>(w, m, v, o, ai, g, acc0, c1, c2, alpha, eps, wild);
+    if (R > 1) row_chunk<V, kBackward>(w, m, v, n + o, ai + 1, g, acc1, c1, c2, alpha, eps, wild);
     if (R > 2)
-      row_chunk<kBackward>(w, m, v, 2 * n + o, ai + 2, d8, acc2, c18, c28, alpha8, eps8, wild);
+      row_chunk<V, kBackward>(w, m, v, 2 * n + o, ai + 2, g, acc2, c1, c2, alpha, eps, wild);
     if (R > 3)
-      row_chunk<kBackward>(w, m, v, 3 * n + o, ai + 3, d8, acc3, c18, c28, alpha8, eps8, wild);
+      row_chunk<V, kBackward>(w, m, v, 3 * n + o, ai + 3, g, acc3, c1, c2, alpha, eps, wild);
   }
   // The rows' weights all finite, or (if one is not) none known to be.
-  const uint8_t finite = uint8_t(_mm256_movemask_ps(finite8(wild)) == 0xff);
+  const uint8_t finite = uint8_t(V::finite(wild));
   for (int r = 0; r < R; ++r) L.finite[i0 + r] = finite;
   if (kBackward) {
     delta[i0] = pairwise8(acc0);
@@ -133,96 +207,23 @@ void rows_step_(const LayerState& L, int64_t i0, const float* a, const float* d,
   }
 }
 
-#if defined(__AVX512F__) && defined(__AVX512DQ__)
-// rows_step_'s loop sixteen weights of a row at a time (n a multiple of 16), for a build with
-// AVX-512 (fused_adam.flags): the same operations per weight, so the same bits, and on a CPU
-// with 512-bit units half the divider's passes. The backward product keeps its eight lanes
-// (lane l sums o = l mod 8 in o's order): a chunk's two halves go into the row's sum one
-// after the other.
-// moments8, sixteen at a time.
-inline void moments16(__m512 ai16, __m512 d16, __m512 m0, __m512 v0, __m512 c1, __m512 c2,
-                      __m512& mi, __m512& vi) {
-  const __m512 g = _mm512_mul_ps(ai16, d16);
-  mi = _mm512_fmadd_ps(_mm512_fmsub_ps(ai16, d16, m0), c1, m0);
-  vi = _mm512_fmadd_ps(_mm512_fmsub_ps(g, g, v0), c2, v0);
-}
-
-template <bool kBackward>
-inline void row_chunk16(float* w, float* m, float* v, int64_t x, const float* ai, __m512 d16,
-                        __m256 dlo, __m256 dhi, __m256& acc, __m512 c1, __m512 c2,
-                        __m512 alpha, __m512 eps, __m512& wild) {
-  const __m512 w0 = _mm512_loadu_ps(w + x), m0 = _mm512_loadu_ps(m + x),
-               v0 = _mm512_loadu_ps(v + x);
-  if (kBackward) {
-    acc = _mm256_fmadd_ps(_mm512_castps512_ps256(w0), dlo, acc);
-    acc = _mm256_fmadd_ps(_mm512_extractf32x8_ps(w0, 1), dhi, acc);
-  }
-  __m512 mi, vi;
-  moments16(_mm512_set1_ps(*ai), d16, m0, v0, c1, c2, mi, vi);
-  const __m512 wi = _mm512_sub_ps(
-      w0, _mm512_div_ps(_mm512_mul_ps(mi, alpha), _mm512_add_ps(_mm512_sqrt_ps(vi), eps)));
-  wild = _mm512_add_ps(wild, wi);
-  _mm512_storeu_ps(w + x, wi);
-  _mm512_storeu_ps(m + x, mi);
-  _mm512_storeu_ps(v + x, vi);
-}
-
+// Sixteen at a time where the build and the row stride allow (the stride known: N > 0).
 template <int R, bool kBackward, int N>
-void rows_step16_(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
-                  const Adam s) {
-  const __m512 c1 = _mm512_set1_ps(s.c1), c2 = _mm512_set1_ps(s.c2);
-  const __m512 alpha = _mm512_set1_ps(s.alpha), eps = _mm512_set1_ps(s.eps);
-  const int64_t n = N;
-  __m256 acc0 = _mm256_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
-  __m512 wild = _mm512_setzero_ps();
-  const float* ai = a + i0;
-  float* w = L.w + i0 * n;
-  float* m = L.m + i0 * n;
-  float* v = L.v + i0 * n;
-  for (int64_t o = 0; o < n; o += 16) {
-    const __m512 d16 = _mm512_loadu_ps(d + o);
-    const __m256 dlo = _mm256_loadu_ps(d + o), dhi = _mm256_loadu_ps(d + o + 8);
-    row_chunk16<kBackward>(w, m, v, o, ai, d16, dlo, dhi, acc0, c1, c2, alpha, eps, wild);
-    if (R > 1)
-      row_chunk16<kBackward>(w, m, v, n + o, ai + 1, d16, dlo, dhi, acc1, c1, c2, alpha, eps,
-                             wild);
-    if (R > 2)
-      row_chunk16<kBackward>(w, m, v, 2 * n + o, ai + 2, d16, dlo, dhi, acc2, c1, c2, alpha,
-                             eps, wild);
-    if (R > 3)
-      row_chunk16<kBackward>(w, m, v, 3 * n + o, ai + 3, d16, dlo, dhi, acc3, c1, c2, alpha,
-                             eps, wild);
-  }
-  const __m512 abs = _mm512_castsi512_ps(_mm512_set1_epi32(0x7fffffff));
-  const uint8_t finite = uint8_t(
-      _mm512_cmp_ps_mask(_mm512_and_ps(wild, abs), _mm512_set1_ps(3.40282347e38f), _CMP_LE_OQ) ==
-      0xffff);
-  for (int r = 0; r < R; ++r) L.finite[i0 + r] = finite;
-  if (kBackward) {
-    delta[i0] = pairwise8(acc0);
-    if (R > 1) delta[i0 + 1] = pairwise8(acc1);
-    if (R > 2) delta[i0 + 2] = pairwise8(acc2);
-    if (R > 3) delta[i0 + 3] = pairwise8(acc3);
-  }
-}
+void rows_step_v(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
+                 const Adam& s) {
+#ifdef PAPERREPRO_AVX512
+  if (N > 0 && N % 16 == 0) return rows_step_<F16, R, kBackward, N>(L, i0, a, d, delta, s);
 #endif
+  rows_step_<F8, R, kBackward, N>(L, i0, a, d, delta, s);
+}
 
 template <int R, int N>
 void rows_step_n(const LayerState& L, int64_t i0, const float* a, const float* d, float* delta,
                  const Adam& s) {
-#if defined(__AVX512F__) && defined(__AVX512DQ__)
-  if (N > 0 && N % 16 == 0) {
-    if (delta != nullptr)
-      rows_step16_<R, true, N>(L, i0, a, d, delta, s);
-    else
-      rows_step16_<R, false, N>(L, i0, a, d, delta, s);
-    return;
-  }
-#endif
   if (delta != nullptr)
-    rows_step_<R, true, N>(L, i0, a, d, delta, s);
+    rows_step_v<R, true, N>(L, i0, a, d, delta, s);
   else
-    rows_step_<R, false, N>(L, i0, a, d, delta, s);
+    rows_step_v<R, false, N>(L, i0, a, d, delta, s);
 }
 
 // Table 4's output layer (240 outputs) with its row stride known to the compiler: the rows'
@@ -287,7 +288,7 @@ void silent_entry_step(const LayerState& L, int64_t i, const float* a, const flo
     const __m256 w0 = _mm256_loadu_ps(w + o), m0 = _mm256_loadu_ps(m + o),
                  v0 = _mm256_loadu_ps(v + o);
     __m256 mi, vi;
-    moments8(ai8, d8, m0, v0, c18, c28, mi, vi);
+    moments<F8>(ai8, d8, m0, v0, c18, c28, mi, vi);
     _mm256_storeu_ps(w + o, _mm256_sub_ps(w0, _mm256_mul_ps(mi, alpha)));
     _mm256_storeu_ps(m + o, mi);
     _mm256_storeu_ps(v + o, vi);
@@ -386,7 +387,7 @@ void bias_step(int64_t n, const float* d, const float* e, float c, float* w, flo
     }
     const __m256 mi = _mm256_fmadd_ps(dm, c18, m0);
     const __m256 vi = _mm256_fmadd_ps(_mm256_fmsub_ps(g, g, v0), c28, v0);
-    _mm256_storeu_ps(w + j, weight8(_mm256_loadu_ps(w + j), mi, vi, alpha8, eps8));
+    _mm256_storeu_ps(w + j, weight<F8>(_mm256_loadu_ps(w + j), mi, vi, alpha8, eps8));
     _mm256_storeu_ps(m + j, mi);
     _mm256_storeu_ps(v + j, vi);
   }
@@ -407,46 +408,46 @@ void bias_step(int64_t n, const float* d, const float* e, float c, float* w, flo
 // Members are independent, so each runs its whole epoch in turn (its weights and moments
 // stay in the core's cache).
 
-// z[o0 + 8c + j] = sum_i w[i, o0 + 8c + j] * a[i] over the n rows i in `used` (ascending),
-// c < NC: sequential FMAs in i, NC chains of eight outputs side by side (one chain alone
-// would wait on each FMA's latency).
-template <int NC>
+// z[o0 + L c + j] = sum_i w[i, o0 + L c + j] * a[i] over the n rows i in `used` (ascending),
+// c < NC, L = V::kLanes: sequential FMAs in i, NC chains of L outputs side by side (one chain
+// alone would wait on each FMA's latency).
+template <class V, int NC>
 void forward_block(const LayerState& L, const float* a, const int32_t* used, int64_t n,
                    int64_t o0, float* z) {
-  __m256 acc[NC];
+  typename V::T acc[NC];
 #pragma GCC unroll 8
-  for (int c = 0; c < NC; ++c) acc[c] = _mm256_setzero_ps();
+  for (int c = 0; c < NC; ++c) acc[c] = V::zero();
   for (int64_t k = 0; k < n; ++k) {
     const int64_t i = used[k];
     const float* row = L.w + i * L.n_out + o0;
-    const __m256 ai = _mm256_set1_ps(a[i]);
+    const typename V::T ai = V::set1(a[i]);
 #pragma GCC unroll 8
-    for (int c = 0; c < NC; ++c) acc[c] = _mm256_fmadd_ps(_mm256_loadu_ps(row + 8 * c), ai, acc[c]);
+    for (int c = 0; c < NC; ++c) acc[c] = V::fmadd(V::load(row + V::kLanes * c), ai, acc[c]);
   }
 #pragma GCC unroll 8
-  for (int c = 0; c < NC; ++c) _mm256_storeu_ps(z + o0 + 8 * c, acc[c]);
+  for (int c = 0; c < NC; ++c) V::store(z + o0 + V::kLanes * c, acc[c]);
 }
 
-#if defined(__AVX512F__) && defined(__AVX512DQ__)
-// forward_block with NC chains of sixteen outputs (AVX-512): each output's sum the same.
-template <int NC>
-void forward_block16(const LayerState& L, const float* a, const int32_t* used, int64_t n,
-                     int64_t o0, float* z) {
-  __m512 acc[NC];
-#pragma GCC unroll 8
-  for (int c = 0; c < NC; ++c) acc[c] = _mm512_setzero_ps();
-  for (int64_t k = 0; k < n; ++k) {
-    const int64_t i = used[k];
-    const float* row = L.w + i * L.n_out + o0;
-    const __m512 ai = _mm512_set1_ps(a[i]);
-#pragma GCC unroll 8
-    for (int c = 0; c < NC; ++c)
-      acc[c] = _mm512_fmadd_ps(_mm512_loadu_ps(row + 16 * c), ai, acc[c]);
+// Outputs o0 onwards in blocks of up to eight chains of V::kLanes, while a whole chain fits;
+// returns the first output left.
+template <class V>
+int64_t forward_blocks(const LayerState& L, const float* a, const int32_t* used, int64_t n,
+                       int64_t o0, float* z) {
+  constexpr int64_t kBlock = 8 * V::kLanes;
+  int64_t o = o0;
+  for (; o + kBlock <= L.n_out; o += kBlock) forward_block<V, 8>(L, a, used, n, o, z);
+  switch ((L.n_out - o) / V::kLanes) {
+    case 7: forward_block<V, 7>(L, a, used, n, o, z); break;
+    case 6: forward_block<V, 6>(L, a, used, n, o, z); break;
+    case 5: forward_block<V, 5>(L, a, used, n, o, z); break;
+    case 4: forward_block<V, 4>(L, a, used, n, o, z); break;
+    case 3: forward_block<V, 3>(L, a, used, n, o, z); break;
+    case 2: forward_block<V, 2>(L, a, used, n, o, z); break;
+    case 1: forward_block<V, 1>(L, a, used, n, o, z); break;
+    default: break;
   }
-#pragma GCC unroll 8
-  for (int c = 0; c < NC; ++c) _mm512_storeu_ps(z + o0 + 16 * c, acc[c]);
+  return o + (L.n_out - o) / V::kLanes * V::kLanes;
 }
-#endif
 
 // z = w^T a for a layer of n_out = 8 * chunks outputs, without the rows whose input is zero
 // and whose weights are all finite (L.finite): such a row's term fma(w, 0, z) = z + (+-0) is
@@ -464,31 +465,10 @@ void forward(const LayerState& L, const float* a, float* z, int32_t* used, bool 
     n += !(L.finite[i] && a[i] == 0.0f);
   }
   int64_t o = 0;
-#if defined(__AVX512F__) && defined(__AVX512DQ__)
-  for (; o + 128 <= L.n_out; o += 128) forward_block16<8>(L, a, used, n, o, z);
-  switch ((L.n_out - o) / 16) {
-    case 7: forward_block16<7>(L, a, used, n, o, z); break;
-    case 6: forward_block16<6>(L, a, used, n, o, z); break;
-    case 5: forward_block16<5>(L, a, used, n, o, z); break;
-    case 4: forward_block16<4>(L, a, used, n, o, z); break;
-    case 3: forward_block16<3>(L, a, used, n, o, z); break;
-    case 2: forward_block16<2>(L, a, used, n, o, z); break;
-    case 1: forward_block16<1>(L, a, used, n, o, z); break;
-    default: break;
-  }
-  o += (L.n_out - o) / 16 * 16;
+#ifdef PAPERREPRO_AVX512
+  o = forward_blocks<F16>(L, a, used, n, o, z);
 #endif
-  for (; o + 64 <= L.n_out; o += 64) forward_block<8>(L, a, used, n, o, z);
-  switch ((L.n_out - o) / 8) {
-    case 7: forward_block<7>(L, a, used, n, o, z); break;
-    case 6: forward_block<6>(L, a, used, n, o, z); break;
-    case 5: forward_block<5>(L, a, used, n, o, z); break;
-    case 4: forward_block<4>(L, a, used, n, o, z); break;
-    case 3: forward_block<3>(L, a, used, n, o, z); break;
-    case 2: forward_block<2>(L, a, used, n, o, z); break;
-    case 1: forward_block<1>(L, a, used, n, o, z); break;
-    default: break;
-  }
+  forward_blocks<F8>(L, a, used, n, o, z);
   if (!signed_zeros || n == L.n_in) return;
   const __m256 zero = _mm256_setzero_ps();
   for (int64_t c = 0; c < L.n_out; c += 8) {
