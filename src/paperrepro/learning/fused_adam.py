@@ -49,7 +49,8 @@ PER_LAYER = 6  # arrays per layer: w, m, v, b, mb, vb
 # AVX2 and FMA intrinsics; no contraction but the FMAs the source writes, no errno for sqrt.
 FLAGS = ("-O3", "-mavx2", "-mfma", "-ffp-contract=off", "-fno-math-errno", "-std=c++17")
 # Each instruction set's flags on top of FLAGS, and the CPU flags it needs. With AVX-512 the
-# output layer's update runs sixteen weights at a time: the same operations, the same bits.
+# output layer's update and the forward passes run sixteen floats at a time: the same
+# operations, the same bits.
 ISA_FLAGS = {"avx2": (), "avx512": ("-mavx512f", "-mavx512dq")}
 ISA_CPU = {"avx2": REQUIRED_FLAGS, "avx512": REQUIRED_FLAGS | {"avx512f", "avx512dq"}}
 SWITCH = "PAPERREPRO_FUSED_ADAM"  # "0": the scan of Keras' step, not the fused kernel
