@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from paperrepro.learning import fused_adam  # numpy only: Keras is not imported before configure
 from paperrepro.learning.backend import configure
 
 REPO = Path(__file__).resolve().parents[1]
@@ -64,7 +65,7 @@ def main() -> None:
     for v in ("a", "b"):
         parser.add_argument(
             f"--{v}-isa",
-            choices=("avx2", "avx512"),
+            choices=tuple(fused_adam.ISA_FLAGS),
             default=None,
             help=f"instruction set of version {v.upper()}'s build (default: the CPU's widest)",
         )
@@ -80,8 +81,6 @@ def main() -> None:
     configure("jax", 1)
     sys.path.insert(0, str(REPO / "benchmarks"))
     import train_step
-
-    from paperrepro.learning import fused_adam
 
     if not fused_adam.available():
         raise SystemExit(f"the fused kernel is unavailable here: {fused_adam.status()}")
